@@ -1,0 +1,14 @@
+//! # cb-blob
+//!
+//! The std side of the cb-core blob format: [`OwnedBlob`] holds a model with
+//! owned tensors, writes it as a blob ([`OwnedBlob::to_bytes`]) and reads one
+//! back ([`OwnedBlob::from_bytes`]). The trainer's exporter, the integration
+//! tests, the benchmarks and the fuzz seeds all write blobs through it, so
+//! there is one writer. [`random`] builds seeded random models of a given
+//! architecture, including the paper's Atari-sized compressor.
+#![deny(missing_docs)]
+
+mod owned;
+pub mod random;
+
+pub use owned::{BlobError, OwnedBlob, OwnedTensor};

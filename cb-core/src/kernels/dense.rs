@@ -1,0 +1,65 @@
+//! Fully connected layer: `y = x W + b` with burn's `[in, out]` weight layout.
+
+use crate::blob::F32Le;
+use crate::error::{Error, Result};
+
+/// `out[j] = bias[j] + sum_i x[i] * weight[i][j]`, `weight` row-major
+/// `[x.len(), out.len()]`.
+///
+/// Zero inputs (frequent after ReLU) skip their weight row.
+pub fn forward(x: &[f32], weight: F32Le<'_>, bias: F32Le<'_>, out: &mut [f32]) -> Result<()> {
+    let n_out = out.len();
+    let needed = x.len().checked_mul(n_out).ok_or(Error::SizeOverflow)?;
+    if weight.len() != needed || bias.len() != n_out {
+        return Err(Error::ScratchTooSmall {
+            needed,
+            found: weight.len(),
+        });
+    }
+    for (o, b) in out.iter_mut().zip(bias.iter()) {
+        *o = b;
+    }
+    if n_out == 0 {
+        return Ok(());
+    }
+    for (&xi, row) in x.iter().zip(weight.words().chunks_exact(n_out)) {
+        if xi == 0.0 {
+            continue;
+        }
+        for (o, w) in out.iter_mut().zip(row) {
+            *o += xi * f32::from_le_bytes(*w);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn le(v: &[f32]) -> [u8; 24] {
+        let mut b = [0u8; 24];
+        for (c, x) in b.chunks_exact_mut(4).zip(v) {
+            c.copy_from_slice(&x.to_le_bytes());
+        }
+        b
+    }
+
+    #[test]
+    fn two_by_three_by_hand() {
+        // W = [[1, 2, 3], [4, 5, 6]] ([in=2, out=3]), b = [0.5, -1, 0], x = [1, -2]
+        // y = [1 - 8 + 0.5, 2 - 10 - 1, 3 - 12 + 0] = [-6.5, -9, -9]
+        let w = le(&[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        let b = le(&[0.5, -1.0, 0.0, 0.0, 0.0, 0.0]);
+        let mut out = [0.0; 3];
+        forward(&[1.0, -2.0], F32Le::new(&w), F32Le::new(&b[..12]), &mut out).unwrap();
+        assert_eq!(out, [-6.5, -9.0, -9.0]);
+    }
+
+    #[test]
+    fn wrong_weight_size_is_an_error_not_a_panic() {
+        let w = le(&[1.0; 6]);
+        let mut out = [0.0; 4];
+        assert!(forward(&[1.0, 2.0], F32Le::new(&w), F32Le::new(&w[..16]), &mut out).is_err());
+    }
+}

@@ -1,0 +1,190 @@
+//! The matrix product behind convolutions: weights times packed patches.
+//!
+//! `B` (patches) is packed in panels of [`NR`] columns: panel `q` holds columns
+//! `q * NR .. q * NR + NR` as `k` consecutive `[f32; NR]` rows, zero past the
+//! last column. Four output rows share each panel row while it sits in registers
+//! (a 4 x NR register tile), which is what makes the product fast; the
+//! accumulators are fixed-size arrays the compiler vectorises.
+
+use crate::blob::F32Le;
+use crate::error::{Error, Result};
+
+/// Columns per packed panel.
+pub const NR: usize = 16;
+/// Rows of `A` processed together.
+const MR: usize = 4;
+
+/// Number of packed panel rows (`[f32; NR]`) needed for a `k x n` matrix.
+pub fn packed_rows(k: usize, n: usize) -> Option<usize> {
+    n.div_ceil(NR).checked_mul(k)
+}
+
+/// `out[r][c] = bias[r] + sum_i a[r][i] * b[i][c]` for `r < m`, `c < n`.
+///
+/// `a` is `m x k` row-major (little-endian words from the blob), `packed` is `B`
+/// in panels (see the module docs), `out` is `m x n` row-major.
+pub fn gemm_bias(
+    a: F32Le<'_>,
+    bias: F32Le<'_>,
+    m: usize,
+    k: usize,
+    packed: &[[f32; NR]],
+    n: usize,
+    out: &mut [f32],
+) -> Result<()> {
+    let a_len = m.checked_mul(k).ok_or(Error::SizeOverflow)?;
+    let out_len = m.checked_mul(n).ok_or(Error::SizeOverflow)?;
+    let b_rows = packed_rows(k, n).ok_or(Error::SizeOverflow)?;
+    if a.len() != a_len || bias.len() != m || packed.len() < b_rows || out.len() < out_len {
+        return Err(Error::ScratchTooSmall {
+            needed: out_len,
+            found: out.len(),
+        });
+    }
+    if n == 0 || k == 0 {
+        for (row, b) in out.chunks_exact_mut(n.max(1)).zip(bias.iter()) {
+            row.iter_mut().for_each(|o| *o = b);
+        }
+        return Ok(());
+    }
+    let rows = a.words().chunks_exact(k);
+    let mut r = 0;
+    let mut out_rows = out.chunks_exact_mut(n);
+    let mut rows = rows.zip(bias.iter()).peekable();
+    while rows.peek().is_some() {
+        let remaining = m - r;
+        if remaining >= MR {
+            let mut block: [(&[[u8; 4]], f32); MR] = [(&[], 0.0); MR];
+            for slot in block.iter_mut() {
+                *slot = rows.next().ok_or(Error::SizeOverflow)?;
+            }
+            let mut outs: [&mut [f32]; MR] = Default::default();
+            for o in outs.iter_mut() {
+                *o = out_rows.next().ok_or(Error::SizeOverflow)?;
+            }
+            tile4(block, packed, k, n, outs);
+            r += MR;
+        } else {
+            let (row, b) = rows.next().ok_or(Error::SizeOverflow)?;
+            let o = out_rows.next().ok_or(Error::SizeOverflow)?;
+            tile1(row, b, packed, k, o);
+            r += 1;
+        }
+    }
+    Ok(())
+}
+
+/// Four rows of `A` against every panel.
+fn tile4(
+    a: [(&[[u8; 4]], f32); MR],
+    packed: &[[f32; NR]],
+    k: usize,
+    n: usize,
+    mut out: [&mut [f32]; MR],
+) {
+    let [(a0, b0), (a1, b1), (a2, b2), (a3, b3)] = a;
+    for (q, panel) in packed.chunks_exact(k).enumerate() {
+        let c0 = q * NR;
+        if c0 >= n {
+            break;
+        }
+        let mut acc = [[b0; NR], [b1; NR], [b2; NR], [b3; NR]];
+        for ((((bv, w0), w1), w2), w3) in panel.iter().zip(a0).zip(a1).zip(a2).zip(a3) {
+            let w = [
+                f32::from_le_bytes(*w0),
+                f32::from_le_bytes(*w1),
+                f32::from_le_bytes(*w2),
+                f32::from_le_bytes(*w3),
+            ];
+            for (acc_row, wi) in acc.iter_mut().zip(w) {
+                for (x, b) in acc_row.iter_mut().zip(bv) {
+                    *x += wi * *b;
+                }
+            }
+        }
+        for (dst, acc_row) in out.iter_mut().zip(&acc) {
+            if let Some(d) = dst.get_mut(c0..) {
+                for (o, v) in d.iter_mut().zip(acc_row) {
+                    *o = *v;
+                }
+            }
+        }
+    }
+}
+
+/// One row of `A` against every panel (the rows left over after tiles of four).
+fn tile1(a: &[[u8; 4]], bias: f32, packed: &[[f32; NR]], k: usize, out: &mut [f32]) {
+    for (panel, dst) in packed.chunks_exact(k).zip(out.chunks_mut(NR)) {
+        let mut acc = [bias; NR];
+        for (bv, w) in panel.iter().zip(a) {
+            let w = f32::from_le_bytes(*w);
+            for (x, b) in acc.iter_mut().zip(bv) {
+                *x += w * *b;
+            }
+        }
+        for (o, v) in dst.iter_mut().zip(&acc) {
+            *o = *v;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn le(v: &[f32], buf: &mut [u8]) {
+        for (c, x) in buf.chunks_exact_mut(4).zip(v) {
+            c.copy_from_slice(&x.to_le_bytes());
+        }
+    }
+
+    /// Pack a row-major `k x n` matrix into panels.
+    fn pack(b: &[f32], k: usize, n: usize, out: &mut [[f32; NR]]) {
+        for q in 0..n.div_ceil(NR) {
+            for i in 0..k {
+                for j in 0..NR {
+                    let c = q * NR + j;
+                    out[q * k + i][j] = if c < n { b[i * n + c] } else { 0.0 };
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn matches_the_naive_product_for_awkward_sizes() {
+        // Sizes that exercise the 4-row tile, the leftover rows and a partial panel.
+        for &(m, k, n) in &[(1, 1, 1), (4, 3, 16), (5, 7, 17), (6, 2, 33), (9, 5, 3)] {
+            let a: [f32; 64] = core::array::from_fn(|i| (i as f32 * 0.37).sin());
+            let b: [f32; 256] = core::array::from_fn(|i| (i as f32 * 0.11).cos());
+            let bias: [f32; 16] = core::array::from_fn(|i| i as f32 * 0.5 - 2.0);
+            let mut a_bytes = [0u8; 256];
+            le(&a[..m * k], &mut a_bytes);
+            let mut bias_bytes = [0u8; 64];
+            le(&bias[..m], &mut bias_bytes);
+            let mut packed = [[0.0f32; NR]; 64];
+            pack(&b[..k * n], k, n, &mut packed);
+            let mut out = [0.0f32; 512];
+            gemm_bias(
+                F32Le::new(&a_bytes[..4 * m * k]),
+                F32Le::new(&bias_bytes[..4 * m]),
+                m,
+                k,
+                &packed,
+                n,
+                &mut out,
+            )
+            .unwrap();
+            for r in 0..m {
+                for c in 0..n {
+                    let want: f32 =
+                        bias[r] + (0..k).map(|i| a[r * k + i] * b[i * n + c]).sum::<f32>();
+                    let got = out[r * n + c];
+                    assert!(
+                        (got - want).abs() < 1e-5,
+                        "({m},{k},{n}) [{r}][{c}]: {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+}
