@@ -76,6 +76,24 @@ pub fn small_compressor() -> Architecture {
     arch(input, &layers, 64)
 }
 
+/// A tiny compressor for tests whose blob is about 1.5 KB: 1x8x8 input, conv
+/// 4/3x3/s2 (3x3 output), leaky ReLU, flatten (36), dense 8, leaky ReLU, K = 4.
+pub fn tiny_compressor() -> Architecture {
+    let input = InputShape {
+        channels: 1,
+        height: 8,
+        width: 8,
+    };
+    let layers = [
+        conv(4, 3, 2),
+        leaky(),
+        Layer::Flatten,
+        Layer::Dense { out: 8 },
+        leaky(),
+    ];
+    arch(input, &layers, 4)
+}
+
 /// Fan-in of a weight slot: `in * kh * kw` for a conv, `in` for a dense layer.
 fn fan_in(spec: &SlotSpec) -> usize {
     match spec.shape.as_slice() {

@@ -1,6 +1,12 @@
-//! Scalar transcendental functions of the bonus: `libm` by default, `micromath`'s faster
-//! approximations with the `micromath` feature. Everything else in the crate
-//! calls these, so the switch is in one place.
+//! Scalar transcendental functions of the bonus: `libm` by default; with the
+//! `micromath` feature, `micromath`'s faster approximate `exp`. Everything else
+//! in the crate calls these, so the switch is in one place.
+//!
+//! Only `exp` is switched. Measured here over their working ranges, micromath's
+//! `exp` has a relative error of at most 2.4e-3, but its `ln` an absolute error
+//! of up to 0.118 (at 0.375), which would move the `-ln sigma^2` term of the KL
+//! by up to 0.24 nats per latent dimension; `ln` and `ln_1p` therefore stay on
+//! `libm` in both builds.
 
 /// `e^x`.
 #[inline]
@@ -18,30 +24,11 @@ pub fn exp(x: f32) -> f32 {
 /// Natural logarithm.
 #[inline]
 pub fn ln(x: f32) -> f32 {
-    #[cfg(feature = "micromath")]
-    {
-        micromath::F32Ext::ln(x)
-    }
-    #[cfg(not(feature = "micromath"))]
-    {
-        libm::logf(x)
-    }
+    libm::logf(x)
 }
 
 /// `ln(1 + x)`, accurate for small `x`.
 #[inline]
 pub fn ln_1p(x: f32) -> f32 {
-    #[cfg(feature = "micromath")]
-    {
-        // micromath has no log1p; below 1e-3 the cubic series is exact to f32.
-        if x.abs() < 1e-3 {
-            x - x * x * 0.5 + x * x * x * (1.0 / 3.0)
-        } else {
-            micromath::F32Ext::ln(1.0 + x)
-        }
-    }
-    #[cfg(not(feature = "micromath"))]
-    {
-        libm::log1pf(x)
-    }
+    libm::log1pf(x)
 }

@@ -111,6 +111,7 @@ pub fn tensor_slots(arch: &Architecture) -> Result<heapless::Vec<SlotSpec, MAX_T
     let mut tensors = Tensors {
         source: Source::Record(heapless::Vec::new()),
         params: 0,
+        count: Error::SizeOverflow,
     };
     walk(arch, &mut tensors)?;
     match tensors.source {
@@ -130,6 +131,8 @@ enum Source<'t, 'a> {
 struct Tensors<'t, 'a> {
     source: Source<'t, 'a>,
     params: usize,
+    /// The error to report when the list runs out.
+    count: Error,
 }
 
 impl<'a> Tensors<'_, 'a> {
@@ -144,7 +147,7 @@ impl<'a> Tensors<'_, 'a> {
                 return Ok(F32Le::new(&[]));
             }
         };
-        let t = list.next().ok_or(Error::TensorShape { slot })?;
+        let t = list.next().ok_or_else(|| self.count.clone())?;
         let mut name = heapless::String::<40>::new();
         write!(name, "{slot}").map_err(|_| Error::TensorName { slot })?;
         if t.name != name.as_str() {
@@ -201,18 +204,22 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<Plan<'a>> {
     if !positive(pre.pixel_scale) || !positive(pre.clip) {
         return Err(Error::InvalidPreprocessing);
     }
-    let expected = tensor_count(&blob.architecture);
-    if blob.tensors.len() != expected {
-        return Err(Error::TensorCount {
-            expected,
-            found: blob.tensors.len(),
-        });
-    }
+    let count = Error::TensorCount {
+        expected: tensor_count(&blob.architecture),
+        found: blob.tensors.len(),
+    };
     let mut tensors = Tensors {
         source: Source::Blob(blob.tensors.iter()),
         params: 0,
+        count: count.clone(),
     };
-    walk(&blob.architecture, &mut tensors)
+    // The walk reports structural errors first; a list that runs out early is
+    // reported by `take`, one with tensors left over here.
+    let plan = walk(&blob.architecture, &mut tensors)?;
+    match tensors.source {
+        Source::Blob(rest) if rest.len() == 0 => Ok(plan),
+        _ => Err(count),
+    }
 }
 
 /// Infer every shape of `arch`, taking each tensor from `tensors` as its slot

@@ -1,0 +1,31 @@
+//! Shared by both targets: load, and if the blob is valid, run a forward pass on
+//! a fixed observation (both f32 and u8 paths).
+
+use cb_core::Model;
+
+/// Scratch larger than this (in f32) is skipped rather than allocated.
+const MAX_SCRATCH: usize = 1 << 22;
+
+pub fn exercise(bytes: &[u8]) {
+    let Ok(model) = Model::from_bytes(bytes) else {
+        return;
+    };
+    let need = model.scratch_len();
+    if need > MAX_SCRATCH || model.input_len() > MAX_SCRATCH || model.macs() > 50_000_000 {
+        return;
+    }
+    let mut scratch = vec![0.0f32; need];
+    let pixels: Vec<u8> = (0..model.input_len()).map(|i| (i * 37 % 256) as u8).collect();
+    let _ = model.infer(&pixels[..], &mut scratch);
+    let obs: Vec<f32> = pixels.iter().map(|&p| f32::from(p) / 255.0).collect();
+    if let Ok(out) = model.infer(&obs[..], &mut scratch) {
+        if let Some(p) = out.posterior {
+            assert!(p.bonus.is_finite());
+            assert_eq!(p.mu.len(), p.sigma.len());
+        }
+    }
+    // A scratch one element short must be refused, not overrun.
+    if need > 0 {
+        assert!(model.infer(&obs[..], &mut scratch[..need - 1]).is_err());
+    }
+}
