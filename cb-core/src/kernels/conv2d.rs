@@ -94,6 +94,10 @@ pub fn forward(
 /// im2col into panels: panel `q`, row `(ic, ky, kx)`, lane `j` holds the input
 /// pixel under kernel tap `(ky, kx)` of channel `ic` for output position
 /// `q * NR + j` (zero for padding and for lanes past the last position).
+///
+/// Lanes whose receptive field lies inside the input (all of them without
+/// padding) copy each kernel row as one contiguous run; only lanes on a padded
+/// border test every tap.
 fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
     let [out_h, out_w] = shape.out_hw().ok_or(Error::SizeOverflow)?;
     let k = shape.patch_len().ok_or(Error::SizeOverflow)?;
@@ -110,32 +114,49 @@ fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) ->
             found: input.len(),
         })?;
     for (q, panel) in packed.chunks_exact_mut(k.max(1)).enumerate() {
-        // Top-left input coordinate of each lane's receptive field.
+        // Per lane: top-left input coordinate of its receptive field, and
+        // whether it is a real position whose field lies inside the input.
         let mut y0 = [0isize; NR];
         let mut x0 = [0isize; NR];
         let mut live = [false; NR];
+        let mut inside = [false; NR];
         for j in 0..NR {
             let p = q * NR + j;
             if p < positions {
                 y0[j] = ((p / out_w) * sh) as isize - ph as isize;
                 x0[j] = ((p % out_w) * sw) as isize - pw as isize;
                 live[j] = true;
+                inside[j] = y0[j] >= 0
+                    && x0[j] >= 0
+                    && y0[j] + kh as isize <= h
+                    && x0[j] + kw as isize <= w;
             }
         }
-        let mut rows = panel.iter_mut();
+        // One kernel row (kw panel rows, a few hundred bytes) at a time, all
+        // lanes, so the writes stay in L1.
+        let mut rows = panel.chunks_exact_mut(kw.max(1));
         for channel in input.chunks_exact(plane) {
             for ky in 0..kh as isize {
-                for kx in 0..kw as isize {
-                    let Some(dst) = rows.next() else {
-                        return Err(Error::SizeOverflow);
-                    };
-                    for j in 0..NR {
-                        let (iy, ix) = (y0[j] + ky, x0[j] + kx);
-                        dst[j] = if live[j] && iy >= 0 && iy < h && ix >= 0 && ix < w {
-                            channel.get((iy * w + ix) as usize).copied().unwrap_or(0.0)
-                        } else {
-                            0.0
-                        };
+                let Some(taps) = rows.next() else {
+                    return Err(Error::SizeOverflow);
+                };
+                for j in 0..NR {
+                    let iy = y0[j] + ky;
+                    if inside[j] {
+                        let start = (iy * w + x0[j]) as usize;
+                        let src = channel.get(start..start + kw).ok_or(Error::SizeOverflow)?;
+                        for (row, &v) in taps.iter_mut().zip(src) {
+                            row[j] = v;
+                        }
+                    } else {
+                        for (kx, row) in taps.iter_mut().enumerate() {
+                            let ix = x0[j] + kx as isize;
+                            row[j] = if live[j] && iy >= 0 && iy < h && ix >= 0 && ix < w {
+                                channel.get((iy * w + ix) as usize).copied().unwrap_or(0.0)
+                            } else {
+                                0.0
+                            };
+                        }
                     }
                 }
             }

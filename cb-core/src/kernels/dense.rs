@@ -6,7 +6,8 @@ use crate::error::{Error, Result};
 /// `out[j] = bias[j] + sum_i x[i] * weight[i][j]`, `weight` row-major
 /// `[x.len(), out.len()]`.
 ///
-/// Zero inputs (frequent after ReLU) skip their weight row.
+/// Outputs are computed in blocks of [`BLOCK`] held in registers while every
+/// input row streams past; zero inputs (frequent after ReLU) are skipped.
 pub fn forward(x: &[f32], weight: F32Le<'_>, bias: F32Le<'_>, out: &mut [f32]) -> Result<()> {
     let n_out = out.len();
     let needed = x.len().checked_mul(n_out).ok_or(Error::SizeOverflow)?;
@@ -16,22 +17,38 @@ pub fn forward(x: &[f32], weight: F32Le<'_>, bias: F32Le<'_>, out: &mut [f32]) -
             found: weight.len(),
         });
     }
-    for (o, b) in out.iter_mut().zip(bias.iter()) {
-        *o = b;
-    }
     if n_out == 0 {
         return Ok(());
     }
-    for (&xi, row) in x.iter().zip(weight.words().chunks_exact(n_out)) {
-        if xi == 0.0 {
-            continue;
+    let rows = weight.words().chunks_exact(n_out);
+    for (c, (dst, b)) in out
+        .chunks_mut(BLOCK)
+        .zip(bias.words().chunks(BLOCK))
+        .enumerate()
+    {
+        let c0 = c * BLOCK;
+        let mut acc = [0.0f32; BLOCK];
+        for (a, b) in acc.iter_mut().zip(b) {
+            *a = f32::from_le_bytes(*b);
         }
-        for (o, w) in out.iter_mut().zip(row) {
-            *o += xi * f32::from_le_bytes(*w);
+        for (&xi, row) in x.iter().zip(rows.clone()) {
+            if xi == 0.0 {
+                continue;
+            }
+            let Some(ws) = row.get(c0..) else { continue };
+            for (a, w) in acc.iter_mut().zip(ws) {
+                *a += xi * f32::from_le_bytes(*w);
+            }
+        }
+        for (o, a) in dst.iter_mut().zip(&acc) {
+            *o = *a;
         }
     }
     Ok(())
 }
+
+/// Outputs accumulated together in registers.
+pub const BLOCK: usize = 32;
 
 #[cfg(test)]
 mod tests {

@@ -139,6 +139,7 @@ mod tests {
     }
 
     /// Pack a row-major `k x n` matrix into panels.
+    #[allow(clippy::needless_range_loop)]
     fn pack(b: &[f32], k: usize, n: usize, out: &mut [[f32; NR]]) {
         for q in 0..n.div_ceil(NR) {
             for i in 0..k {

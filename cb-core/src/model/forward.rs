@@ -90,7 +90,7 @@ pub struct Outputs<'s> {
     pub values: Option<&'s [f32]>,
 }
 
-fn split<'s>(buf: &'s mut [f32], at: usize) -> Result<(&'s mut [f32], &'s mut [f32])> {
+fn split(buf: &mut [f32], at: usize) -> Result<(&mut [f32], &mut [f32])> {
     let found = buf.len();
     buf.split_at_mut_checked(at)
         .ok_or(Error::ScratchTooSmall { needed: at, found })

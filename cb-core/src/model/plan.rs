@@ -121,7 +121,9 @@ pub fn tensor_slots(arch: &Architecture) -> Result<heapless::Vec<SlotSpec, MAX_T
 }
 
 /// Where tensors come from: a blob's list (checked one by one), or nowhere
-/// (the walk only records which slots it would need).
+/// (the walk only records which slots it would need). The size difference is
+/// deliberate: both live briefly on the stack, and boxing needs `alloc`.
+#[allow(clippy::large_enum_variant)]
 enum Source<'t, 'a> {
     Blob(core::slice::Iter<'t, TensorRef<'a>>),
     Record(heapless::Vec<SlotSpec, MAX_TENSORS>),

@@ -1,4 +1,5 @@
-//! Blob bytes round trip, and the layout is exactly postcard's CRC flavour.
+//! Blob bytes round trip (in memory and through a file), and the layout is
+//! exactly postcard's CRC flavour.
 
 use cb_blob::OwnedBlob;
 use cb_blob::random::{atari_compressor, random_blob, small_compressor, tiny_compressor};
@@ -44,4 +45,22 @@ fn encoded_len_is_exact_and_a_short_buffer_is_an_error() {
 fn fill_with_the_wrong_length_is_an_error() {
     let r = OwnedBlob::build(tiny_compressor(), Default::default(), |_| vec![0.0; 3]);
     assert!(r.is_err());
+}
+
+#[test]
+fn blob_file_round_trip_and_a_damaged_file_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.cbnb");
+    let blob = random_blob(small_compressor(), 2).unwrap();
+    std::fs::write(&path, blob.to_bytes().unwrap()).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(OwnedBlob::from_bytes(&bytes).unwrap(), blob);
+    // A file cut short by an interrupted copy.
+    let cut = &bytes[..bytes.len() * 2 / 3];
+    assert!(matches!(
+        OwnedBlob::from_bytes(cut),
+        Err(cb_blob::BlobError::Core(
+            cb_core::Error::ChecksumMismatch { .. }
+        ))
+    ));
 }
