@@ -5,7 +5,7 @@ use core::fmt;
 
 /// Which tensor of a model an error is about, so a message can name it without
 /// allocating a string.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum TensorSlot {
     /// The per-pixel mean of the observation normaliser.
     InputMean,

@@ -1,6 +1,20 @@
 //! # cb-train
 //!
-//! The std trainer of Curiosity-Bottleneck on burn 0.22: the CB model and VIB
-//! loss, PPO with two value heads, the baselines, the paper's experiments and
-//! the exporter to cb-core blobs. This crate is a placeholder until the trainer
-//! issue lands; blobs are written today through `cb-blob`.
+//! The std trainer of Curiosity-Bottleneck on burn 0.22 (flex CPU backend): the
+//! CB network built from cb-core's [`cb_core::blob::Architecture`], the VIB
+//! loss, running observation statistics, and export to / import from cb-core
+//! blobs.
+#![deny(missing_docs)]
+
+pub mod bench;
+pub mod checkpoint;
+pub mod data;
+pub mod error;
+pub mod export;
+pub mod loss;
+pub mod model;
+pub mod novelty_demo;
+pub mod obs_stats;
+pub mod train;
+
+pub use error::TrainError;

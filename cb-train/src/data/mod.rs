@@ -1,0 +1,3 @@
+//! Data sets: MNIST and Fashion-MNIST in IDX format.
+
+pub mod idx;

@@ -1,0 +1,84 @@
+//! The Curiosity-Bottleneck objective, Eq. (5) of the paper:
+//! `L = E[-log q(y|z) + beta * KL[p(Z|x) || N(0, I)]]`, `z = mu + sigma * eps`.
+
+use burn::prelude::*;
+use burn::tensor::activation;
+
+use crate::error::TrainError;
+use crate::model::CbNet;
+
+/// The authors' default weight of the KL term.
+pub const DEFAULT_BETA: f64 = 1e-3;
+
+/// The target `y` and the form of `q(y|z)`.
+pub enum Target {
+    /// Gaussian with fixed variance: `-log q` reduces to the squared error
+    /// (the value/return regression of the RL setting). Shape `[batch, d]`.
+    Gaussian(Tensor<2>),
+    /// Categorical over classes: `-log q` is the cross-entropy (the
+    /// classification setting of Section 5.1). Class indices, shape `[batch]`.
+    Categorical(Tensor<1, Int>),
+}
+
+/// The parts of one evaluation of the loss, each a scalar tensor `[1]`.
+pub struct VibLoss {
+    /// `nll + beta * kl`: what is minimised.
+    pub total: Tensor<1>,
+    /// Mean `-log q(y|z)` (squared error or cross-entropy).
+    pub nll: Tensor<1>,
+    /// Mean KL of the posterior to the prior, in nats.
+    pub kl: Tensor<1>,
+}
+
+/// `ln softplus(a)`, finite for all finite `a`: for `a < -20` it is `a` (to f32
+/// precision), as in cb-core. The log branch sees `max(a, -20)` so its unused
+/// values never reach `ln 0` (whose gradient would poison the backward pass).
+pub fn ln_softplus(pre: Tensor<2>) -> Tensor<2> {
+    let mask = pre.clone().lower_elem(-20.0);
+    let safe = activation::softplus(pre.clone().clamp_min(-20.0), 1.0).log();
+    safe.mask_where(mask, pre)
+}
+
+/// Per-sample `KL[N(mu, diag softplus(pre)^2) || N(0, I)]`, shape `[batch]`:
+/// exactly the bonus cb-core computes (Eq. 7).
+pub fn kl_per_sample(mu: Tensor<2>, pre: Tensor<2>) -> Tensor<1> {
+    let sigma = activation::softplus(pre.clone(), 1.0);
+    let terms = mu.powi_scalar(2) + sigma.powi_scalar(2) - ln_softplus(pre).mul_scalar(2.0) - 1.0;
+    terms.sum_dim(1).mul_scalar(0.5).squeeze_dim(1)
+}
+
+/// Evaluate the loss on normalised observations `x` `[batch, C, H, W]`, with
+/// reparameterisation noise `eps` `[batch, K]` (standard normal; pass zeros for
+/// the posterior mean). CB-noKL is the same call with `beta = 0`.
+pub fn vib_loss(
+    net: &CbNet,
+    x: Tensor<4>,
+    target: Target,
+    eps: Tensor<2>,
+    beta: f64,
+) -> Result<VibLoss, TrainError> {
+    let features = net.features(x);
+    let (mu, pre) = net.posterior(features).ok_or(TrainError::Config(
+        "the VIB loss needs a compressor head".into(),
+    ))?;
+    let sigma = activation::softplus(pre.clone(), 1.0);
+    let z = mu.clone() + sigma * eps;
+    let kl = kl_per_sample(mu, pre).mean();
+    let decoder = net.decoder.as_ref().ok_or(TrainError::Config(
+        "the VIB loss needs a decoder q(y|z)".into(),
+    ))?;
+    let out = decoder.forward(z);
+    let nll = match target {
+        Target::Gaussian(y) => (out - y).powi_scalar(2).sum_dim(1).mean(),
+        Target::Categorical(classes) => {
+            let [batch] = classes.dims();
+            let logp = activation::log_softmax(out, 1);
+            logp.gather(1, classes.reshape([batch, 1])).mean().neg()
+        }
+    };
+    Ok(VibLoss {
+        total: nll.clone() + kl.clone().mul_scalar(beta),
+        nll,
+        kl,
+    })
+}

@@ -1,0 +1,228 @@
+//! `cb-train`: train, export and inspect Curiosity-Bottleneck models.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use burn::prelude::*;
+use cb_core::blob::Preprocess;
+use cb_train::{checkpoint, export, novelty_demo, train::TrainConfig};
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "Curiosity-Bottleneck trainer (burn 0.22, flex CPU backend)"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Train CB on MNIST with one digit made rare, export the compressor, and
+    /// check with cb-core that held-out rare digits get a higher bonus.
+    NoveltyDemo {
+        /// Folder with the four MNIST IDX files (.gz or raw).
+        #[arg(long, default_value = "../shared/data/mnist")]
+        data_dir: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out/novelty-demo")]
+        out: PathBuf,
+        /// The digit made rare in training.
+        #[arg(long, default_value_t = 7)]
+        rare: u8,
+        /// The common digit it is compared with.
+        #[arg(long, default_value_t = 1)]
+        common: u8,
+        /// Fraction of the rare digit's training images kept.
+        #[arg(long, default_value_t = 0.02)]
+        retain: f64,
+        /// Training images used (first N of the training set).
+        #[arg(long, default_value_t = 20000)]
+        train_size: usize,
+        /// Passes over the training images.
+        #[arg(long, default_value_t = 3)]
+        epochs: usize,
+        /// KL weight beta.
+        #[arg(long, default_value_t = cb_train::loss::DEFAULT_BETA)]
+        beta: f64,
+        /// Random seed.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+    /// Export a checkpoint's network as a cb-core blob (f32).
+    Export {
+        /// Checkpoint folder (as written by training).
+        #[arg(long)]
+        checkpoint: PathBuf,
+        /// Blob file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Benchmark one forward pass at batch 1 in burn and in cb-core, in one run,
+    /// for the paper's Atari-sized compressor and the small 42x42 one.
+    Bench {
+        /// Alternating measurement rounds per model (the median is reported).
+        #[arg(long, default_value_t = 15)]
+        rounds: usize,
+        /// Forward passes per round.
+        #[arg(long, default_value_t = 40)]
+        per_round: usize,
+        /// Also write the table as CSV here.
+        #[arg(long)]
+        csv: Option<PathBuf>,
+    },
+    /// Print a blob's architecture and sizes, and check that cb-core loads it.
+    Inspect {
+        /// The blob file.
+        blob: PathBuf,
+    },
+}
+
+fn main() -> Result<()> {
+    match Cli::parse().command {
+        Command::NoveltyDemo {
+            data_dir,
+            out,
+            rare,
+            common,
+            retain,
+            train_size,
+            epochs,
+            beta,
+            seed,
+        } => {
+            let cfg = novelty_demo::DemoConfig {
+                data_dir,
+                out: out.clone(),
+                rare,
+                common,
+                retain,
+                train_size,
+                train: TrainConfig {
+                    epochs,
+                    beta,
+                    seed,
+                    ..TrainConfig::default()
+                },
+            };
+            let r = novelty_demo::run(&cfg)?;
+            println!(
+                "trained on {} images ({} of digit {rare}) in {:.1} s, final loss {:.3}",
+                r.train_images, r.rare_train_images, r.train_seconds, r.final_loss
+            );
+            println!("mean KL bonus on held-out test digits (cb-core, nats):");
+            for (d, kl) in r.mean_kl_by_class.iter().enumerate() {
+                let tag = if d == usize::from(rare) {
+                    "  <- rare"
+                } else if d == usize::from(common) {
+                    "  <- common"
+                } else {
+                    ""
+                };
+                println!("  digit {d}: {kl:.3}{tag}");
+            }
+            println!(
+                "rare / common = {:.2}: the rare digit scores higher. Results in {}",
+                r.rare_kl / r.common_kl,
+                out.display()
+            );
+        }
+        Command::Export {
+            checkpoint: dir,
+            out,
+        } => {
+            let device = Device::flex();
+            let (net, _, meta) =
+                checkpoint::load(&dir, burn::optim::AdamConfig::new().init(), &device)?;
+            let blob = export::to_blob(
+                &net,
+                &meta.obs_stats,
+                Preprocess {
+                    pixel_scale: 1.0 / 255.0,
+                    clip: meta.clip,
+                },
+            )?;
+            let bytes = blob.to_bytes()?;
+            std::fs::write(&out, &bytes).with_context(|| format!("writing {}", out.display()))?;
+            println!("wrote {} ({} bytes)", out.display(), bytes.len());
+        }
+        Command::Bench {
+            rounds,
+            per_round,
+            csv,
+        } => {
+            if rounds == 0 || per_round == 0 {
+                anyhow::bail!("--rounds and --per-round must be at least 1");
+            }
+            let peak = cb_train::bench::PEAK_MACS_PER_S;
+            println!(
+                "peak: {:.1} GMAC/s per core (2.6 GHz nominal x 2 FMA ports x 8 AVX2 f32 lanes)",
+                peak / 1e9
+            );
+            println!(
+                "{:<12} {:>10} {:>12} {:>12} {:>8} {:>14} {:>14}",
+                "model", "MACs", "burn (us)", "cb-core (us)", "ratio", "burn GMAC/s", "core GMAC/s"
+            );
+            let mut rows = Vec::new();
+            for (name, arch) in [
+                ("atari_84x84", cb_blob::random::atari_compressor()),
+                ("small_42x42", cb_blob::random::small_compressor()),
+            ] {
+                let r = cb_train::bench::bench_model(name, &arch, rounds, per_round)?;
+                let g = |us: f64| r.macs as f64 / us / 1e3;
+                println!(
+                    "{:<12} {:>10} {:>12.1} {:>12.1} {:>7.2}x {:>8.2} ({:>3.0}%) {:>8.2} ({:>3.0}%)",
+                    r.model,
+                    r.macs,
+                    r.burn_us,
+                    r.core_us,
+                    r.burn_us / r.core_us,
+                    g(r.burn_us),
+                    100.0 * g(r.burn_us) * 1e9 / peak,
+                    g(r.core_us),
+                    100.0 * g(r.core_us) * 1e9 / peak
+                );
+                rows.push(r);
+            }
+            println!("ratio = burn latency / cb-core latency (above 1: cb-core is faster)");
+            if let Some(path) = csv {
+                let mut w = ::csv::Writer::from_path(&path)?;
+                for r in &rows {
+                    w.serialize(r)?;
+                }
+                w.flush()?;
+            }
+        }
+        Command::Inspect { blob } => {
+            let bytes =
+                std::fs::read(&blob).with_context(|| format!("reading {}", blob.display()))?;
+            let model = cb_core::Model::from_bytes(&bytes)
+                .with_context(|| format!("{} does not load in cb-core", blob.display()))?;
+            let a = model.architecture();
+            println!(
+                "{}: loads in cb-core (format version {})",
+                blob.display(),
+                cb_core::blob::FORMAT_VERSION
+            );
+            println!(
+                "input: {} x {} x {}",
+                a.input.channels, a.input.height, a.input.width
+            );
+            for (i, l) in a.layers.iter().enumerate() {
+                println!("  layer {i}: {l:?}");
+            }
+            println!("heads: {:?}", a.heads);
+            println!("bytes: {}", bytes.len());
+            println!("parameters: {}", model.params());
+            println!("MACs per forward pass: {}", model.macs());
+            println!(
+                "scratch: {} f32 ({} bytes)",
+                model.scratch_len(),
+                model.scratch_len() * 4
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,172 @@
+//! The Curiosity-Bottleneck network on burn, built from the same
+//! [`Architecture`] a cb-core blob carries: a conv/dense trunk, the Gaussian
+//! compressor head (mu and softplus sigma), optional policy and value heads, and
+//! the variational predictor `q(y|z)` used only in training.
+
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::{Linear, LinearConfig, PaddingConfig2d};
+use burn::prelude::*;
+use burn::tensor::activation;
+use cb_core::TensorSlot;
+use cb_core::blob::{Activation, Architecture, Layer};
+
+use crate::error::TrainError;
+
+/// The CB network. `decoder` is `q_phi(y|z)`: it maps a latent sample to the
+/// target's parameters (one mean for a Gaussian target, one logit per class for
+/// a categorical one) and is not exported, because the bonus does not need it.
+#[derive(Module, Debug)]
+pub struct CbNet {
+    /// Convolutions of the trunk, in order.
+    pub convs: Vec<Conv2d>,
+    /// Dense layers of the trunk, in order.
+    pub denses: Vec<Linear>,
+    /// Compressor mean head.
+    pub mu: Option<Linear>,
+    /// Compressor sigma head (pre-softplus).
+    pub sigma: Option<Linear>,
+    /// Policy-logits head.
+    pub policy: Option<Linear>,
+    /// Value head.
+    pub value: Option<Linear>,
+    /// `q(y|z)`, on the latent.
+    pub decoder: Option<Linear>,
+    /// The architecture this network was built from.
+    #[module(skip)]
+    pub arch: Architecture,
+}
+
+/// Activations between layers: rank 4 before Flatten, rank 2 after.
+enum Act {
+    Image(Tensor<4>),
+    Flat(Tensor<2>),
+}
+
+impl CbNet {
+    /// Build a randomly initialised network (burn's default initialisers) for
+    /// `arch`, with a decoder of `decoder_out` outputs when given. Errors are
+    /// cb-core's own validation errors, so anything built here can be exported.
+    pub fn new(
+        arch: &Architecture,
+        decoder_out: Option<usize>,
+        device: &Device,
+    ) -> Result<Self, TrainError> {
+        let slots = cb_core::tensor_slots(arch)?;
+        let mut convs = Vec::new();
+        let mut denses = Vec::new();
+        let shape_of = |slot: TensorSlot| {
+            slots
+                .iter()
+                .find(|s| s.slot == slot)
+                .map(|s| s.shape.clone())
+                .ok_or(TrainError::Internal("cb-core listed no such tensor slot"))
+        };
+        let mut channels = usize::from(arch.input.channels);
+        for (i, layer) in arch.layers.iter().enumerate() {
+            match *layer {
+                Layer::Conv2d {
+                    out_channels,
+                    kernel,
+                    stride,
+                    padding,
+                } => {
+                    let [ph, pw] = padding.map(usize::from);
+                    let conv = Conv2dConfig::new(
+                        [channels, usize::from(out_channels)],
+                        kernel.map(usize::from),
+                    )
+                    .with_stride(stride.map(usize::from))
+                    .with_padding(PaddingConfig2d::Explicit(ph, pw, ph, pw))
+                    .init(device);
+                    channels = usize::from(out_channels);
+                    convs.push(conv);
+                }
+                Layer::Dense { out } => {
+                    let index = u8::try_from(i).map_err(|_| TrainError::Internal("layer index"))?;
+                    let input = shape_of(TensorSlot::LayerWeight(index))?[0];
+                    denses.push(LinearConfig::new(input, out as usize).init(device));
+                }
+                Layer::Flatten | Layer::Activation(_) => {}
+            }
+        }
+        let features = [
+            TensorSlot::MuWeight,
+            TensorSlot::PolicyWeight,
+            TensorSlot::ValueWeight,
+        ]
+        .into_iter()
+        .find_map(|slot| shape_of(slot).ok())
+        .map(|shape| shape[0])
+        .ok_or(TrainError::Internal("architecture has no head"))?;
+        let heads = arch.heads;
+        let lin =
+            |out: Option<u16>| out.map(|o| LinearConfig::new(features, o.into()).init(device));
+        Ok(Self {
+            convs,
+            denses,
+            mu: lin(heads.latent),
+            sigma: lin(heads.latent),
+            policy: lin(heads.policy_actions),
+            value: lin(heads.value_outputs),
+            decoder: match (heads.latent, decoder_out) {
+                (Some(k), Some(out)) => Some(LinearConfig::new(k.into(), out).init(device)),
+                _ => None,
+            },
+            arch: arch.clone(),
+        })
+    }
+
+    /// The trunk's flat features for a batch of normalised observations
+    /// `[batch, C, H, W]` -> `[batch, F]`.
+    pub fn features(&self, x: Tensor<4>) -> Tensor<2> {
+        let mut act = Act::Image(x);
+        let (mut ci, mut di) = (0, 0);
+        for layer in &self.arch.layers {
+            act = match (layer, act) {
+                (Layer::Conv2d { .. }, Act::Image(x)) => {
+                    ci += 1;
+                    Act::Image(self.convs[ci - 1].forward(x))
+                }
+                (Layer::Dense { .. }, Act::Flat(x)) => {
+                    di += 1;
+                    Act::Flat(self.denses[di - 1].forward(x))
+                }
+                (Layer::Flatten, Act::Image(x)) => Act::Flat(x.flatten(1, 3)),
+                (Layer::Activation(a), Act::Image(x)) => Act::Image(apply4(*a, x)),
+                (Layer::Activation(a), Act::Flat(x)) => Act::Flat(apply2(*a, x)),
+                (_, other) => other,
+            };
+        }
+        match act {
+            Act::Flat(x) => x,
+            Act::Image(x) => x.flatten(1, 3),
+        }
+    }
+
+    /// Posterior parameters `(mu, pre_sigma)`, each `[batch, K]`; `None` without a
+    /// compressor head.
+    pub fn posterior(&self, features: Tensor<2>) -> Option<(Tensor<2>, Tensor<2>)> {
+        match (&self.mu, &self.sigma) {
+            (Some(mu), Some(sigma)) => {
+                Some((mu.forward(features.clone()), sigma.forward(features)))
+            }
+            _ => None,
+        }
+    }
+}
+
+fn apply4(a: Activation, x: Tensor<4>) -> Tensor<4> {
+    match a {
+        Activation::Identity => x,
+        Activation::Relu => activation::relu(x),
+        Activation::LeakyRelu { slope } => activation::leaky_relu(x, f64::from(slope)),
+    }
+}
+
+fn apply2(a: Activation, x: Tensor<2>) -> Tensor<2> {
+    match a {
+        Activation::Identity => x,
+        Activation::Relu => activation::relu(x),
+        Activation::LeakyRelu { slope } => activation::leaky_relu(x, f64::from(slope)),
+    }
+}

@@ -1,0 +1,202 @@
+//! The smallest proof that the trained bonus measures novelty: train CB on MNIST
+//! with one class made rare, export, and score held-out digits with cb-core.
+
+use std::path::PathBuf;
+
+use cb_core::blob::{Activation, Architecture, Heads, InputShape, Layer, Preprocess};
+use rand::seq::SliceRandom;
+use rand::{SeedableRng, rngs::StdRng};
+use serde::Serialize;
+
+use crate::data::idx;
+use crate::error::TrainError;
+use crate::export;
+use crate::train::{self, TrainConfig};
+
+/// Settings of the demo.
+#[derive(Debug, Clone)]
+pub struct DemoConfig {
+    /// Folder with the four MNIST IDX files.
+    pub data_dir: PathBuf,
+    /// Output folder (blob, checkpoint, logs, results).
+    pub out: PathBuf,
+    /// The class made rare.
+    pub rare: u8,
+    /// The common class it is compared with.
+    pub common: u8,
+    /// Fraction of the rare class kept in training.
+    pub retain: f64,
+    /// Training images used (before dropping the rare class).
+    pub train_size: usize,
+    /// Training settings.
+    pub train: TrainConfig,
+}
+
+/// What the demo measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct DemoResult {
+    /// The rare class.
+    pub rare: u8,
+    /// The common class.
+    pub common: u8,
+    /// Training images of the rare class after dropping.
+    pub rare_train_images: usize,
+    /// Training images in all.
+    pub train_images: usize,
+    /// Mean KL (nats, computed by cb-core) on test images of each class 0..9.
+    pub mean_kl_by_class: Vec<f64>,
+    /// Mean KL of the rare class's test images.
+    pub rare_kl: f64,
+    /// Mean KL of the common class's test images.
+    pub common_kl: f64,
+    /// Final training loss (mean of the last 20 steps).
+    pub final_loss: f64,
+    /// Wall time of training, seconds.
+    pub train_seconds: f64,
+}
+
+/// The compressor used on 28x28 digits: convs 16/4x4/s2 and 32/4x4/s2 with
+/// leaky ReLU, flatten (800), K = 32.
+pub fn mnist_compressor() -> Architecture {
+    let leaky = Layer::Activation(Activation::LeakyRelu { slope: 0.2 });
+    let conv = |out, k, s| Layer::Conv2d {
+        out_channels: out,
+        kernel: [k, k],
+        stride: [s, s],
+        padding: [0, 0],
+    };
+    Architecture {
+        input: InputShape {
+            channels: 1,
+            height: 28,
+            width: 28,
+        },
+        layers: heapless::Vec::from_slice(&[
+            conv(16, 4, 2),
+            leaky,
+            conv(32, 4, 2),
+            leaky,
+            Layer::Flatten,
+        ])
+        .unwrap_or_default(),
+        heads: Heads {
+            latent: Some(32),
+            policy_actions: None,
+            value_outputs: None,
+        },
+    }
+}
+
+/// Run the demo; errors if the rare class does not score higher than the
+/// common one (the result is still written).
+pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
+    if cfg.rare > 9 || cfg.common > 9 || cfg.rare == cfg.common {
+        return Err(TrainError::Config(
+            "--rare and --common must be different digits 0-9".into(),
+        ));
+    }
+    if !(0.0..=1.0).contains(&cfg.retain) {
+        return Err(TrainError::Config("--retain must be in [0, 1]".into()));
+    }
+    let data = idx::load_dir(&cfg.data_dir)?;
+    let mut rng = StdRng::seed_from_u64(cfg.train.seed ^ 0xD16_1715);
+    let train = &data.train;
+    let n = cfg.train_size.min(train.images.count);
+    let rare_idx: Vec<usize> = (0..n).filter(|&i| train.labels[i] == cfg.rare).collect();
+    let mut keep_rare = rare_idx.clone();
+    keep_rare.shuffle(&mut rng);
+    keep_rare.truncate((rare_idx.len() as f64 * cfg.retain).round() as usize);
+    let chosen: Vec<usize> = (0..n)
+        .filter(|&i| train.labels[i] != cfg.rare || keep_rare.contains(&i))
+        .collect();
+    let mut images = Vec::with_capacity(chosen.len() * 784);
+    let mut labels = Vec::with_capacity(chosen.len());
+    for &i in &chosen {
+        images.extend(train.images.image(i).iter().map(|&p| f32::from(p) / 255.0));
+        labels.push(train.labels[i]);
+    }
+    let arch = mnist_compressor();
+    let t0 = std::time::Instant::now();
+    let trained = train::train_classifier(&arch, &images, &labels, 10, &cfg.train)?;
+    let train_seconds = t0.elapsed().as_secs_f64();
+
+    std::fs::create_dir_all(&cfg.out).map_err(|e| TrainError::io(&cfg.out, e))?;
+    let preprocess = Preprocess {
+        pixel_scale: 1.0 / 255.0,
+        clip: cfg.train.clip,
+    };
+    let blob = export::to_blob(&trained.net, &trained.stats, preprocess)?;
+    let bytes = blob.to_bytes()?;
+    let blob_path = cfg.out.join("compressor.cbnb");
+    std::fs::write(&blob_path, &bytes).map_err(|e| TrainError::io(&blob_path, e))?;
+    let log_path = cfg.out.join("train_log.csv");
+    let mut w = csv::Writer::from_path(&log_path).map_err(|e| TrainError::Data {
+        path: log_path.clone(),
+        reason: e.to_string(),
+    })?;
+    for row in &trained.log {
+        w.serialize(row).map_err(|e| TrainError::Data {
+            path: log_path.clone(),
+            reason: e.to_string(),
+        })?;
+    }
+    w.flush().map_err(|e| TrainError::io(&log_path, e))?;
+    let meta = crate::checkpoint::Meta {
+        architecture: arch.clone(),
+        decoder_out: Some(10),
+        obs_stats: trained.stats.clone(),
+        step: trained.log.len() as u64,
+        beta: cfg.train.beta,
+        clip: cfg.train.clip,
+    };
+    crate::checkpoint::save(
+        &cfg.out.join("checkpoint"),
+        &trained.net,
+        &trained.optim,
+        &meta,
+    )?;
+
+    // Score held-out digits with cb-core, from the blob bytes.
+    let model = cb_core::Model::from_bytes(&bytes)?;
+    let mut scratch = vec![0.0f32; model.scratch_len()];
+    let mut sums = [(0.0f64, 0usize); 10];
+    let test = &data.test;
+    for i in 0..test.images.count {
+        let p = model.posterior(test.images.image(i), &mut scratch)?;
+        let s = &mut sums[usize::from(test.labels[i] % 10)];
+        s.0 += f64::from(p.bonus);
+        s.1 += 1;
+    }
+    let mean_kl_by_class: Vec<f64> = sums.iter().map(|&(s, c)| s / c.max(1) as f64).collect();
+    let tail = trained.log.len().saturating_sub(20);
+    let final_loss = trained.log[tail..]
+        .iter()
+        .map(|r| f64::from(r.loss))
+        .sum::<f64>()
+        / trained.log[tail..].len().max(1) as f64;
+    let result = DemoResult {
+        rare: cfg.rare,
+        common: cfg.common,
+        rare_train_images: keep_rare.len(),
+        train_images: chosen.len(),
+        rare_kl: mean_kl_by_class[usize::from(cfg.rare)],
+        common_kl: mean_kl_by_class[usize::from(cfg.common)],
+        mean_kl_by_class,
+        final_loss,
+        train_seconds,
+    };
+    let json_path = cfg.out.join("result.json");
+    let json = serde_json::to_string_pretty(&result).map_err(|e| TrainError::Internal(leak(e)))?;
+    std::fs::write(&json_path, json).map_err(|e| TrainError::io(&json_path, e))?;
+    if result.rare_kl <= result.common_kl {
+        return Err(TrainError::Config(format!(
+            "the rare class {} scored {:.3} nats, not above the common class {} ({:.3})",
+            cfg.rare, result.rare_kl, cfg.common, result.common_kl
+        )));
+    }
+    Ok(result)
+}
+
+fn leak(_: serde_json::Error) -> &'static str {
+    "serialising the result"
+}

@@ -1,0 +1,176 @@
+//! Training the compressor on labelled images (the static setting of the
+//! paper's Section 5.1): `q(y|z)` categorical, VIB loss, Adam.
+
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use cb_core::blob::Architecture;
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::seq::SliceRandom;
+use rand::{SeedableRng, rngs::StdRng};
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::error::TrainError;
+use crate::loss::{Target, vib_loss};
+use crate::model::CbNet;
+use crate::obs_stats::ObsStats;
+
+/// Settings of one training run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrainConfig {
+    /// Passes over the training set.
+    pub epochs: usize,
+    /// Images per optimiser step.
+    pub batch_size: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// KL weight (0 trains CB-noKL).
+    pub beta: f64,
+    /// Seed of initialisation order, shuffling and the reparameterisation noise.
+    pub seed: u64,
+    /// Observation clip range.
+    pub clip: f32,
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            epochs: 3,
+            batch_size: 128,
+            lr: 1e-3,
+            beta: crate::loss::DEFAULT_BETA,
+            seed: 0,
+            clip: 5.0,
+            progress: true,
+        }
+    }
+}
+
+/// One row of the loss log.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LogRow {
+    /// Optimiser step.
+    pub step: u64,
+    /// Epoch.
+    pub epoch: usize,
+    /// Total loss.
+    pub loss: f32,
+    /// Cross-entropy.
+    pub nll: f32,
+    /// Mean KL (nats).
+    pub kl: f32,
+}
+
+/// A trained network with the statistics and log of its run.
+pub struct Trained {
+    /// The network, on the inference (non-autodiff) device.
+    pub net: CbNet,
+    /// Observation statistics of the training set.
+    pub stats: ObsStats,
+    /// Loss per step.
+    pub log: Vec<LogRow>,
+    /// Optimiser state (for checkpoints).
+    pub optim: ModuleOptimizer,
+}
+
+fn scalar(t: Tensor<1>) -> f32 {
+    t.into_data()
+        .try_into_vec::<f32>()
+        .ok()
+        .and_then(|v| v.first().copied())
+        .unwrap_or(f32::NAN)
+}
+
+/// Train a CB compressor with a categorical `q(y|z)` on `images` (`n x len`
+/// f32 on the trainer's scale) with `labels` in `0..classes`.
+pub fn train_classifier(
+    arch: &Architecture,
+    images: &[f32],
+    labels: &[u8],
+    classes: usize,
+    cfg: &TrainConfig,
+) -> Result<Trained, TrainError> {
+    let len = usize::from(arch.input.channels)
+        * usize::from(arch.input.height)
+        * usize::from(arch.input.width);
+    if len == 0 || images.len() != labels.len() * len || labels.is_empty() {
+        return Err(TrainError::Config(format!(
+            "{} pixels for {} labels of {len} pixels each",
+            images.len(),
+            labels.len()
+        )));
+    }
+    if cfg.batch_size == 0 || cfg.epochs == 0 || !(cfg.lr > 0.0) || !(cfg.beta >= 0.0) {
+        return Err(TrainError::Config(
+            "batch size, epochs and lr must be positive, beta >= 0".into(),
+        ));
+    }
+    let latent = arch.heads.latent.ok_or(TrainError::Config(
+        "the architecture has no compressor head".into(),
+    ))?;
+    let device = Device::flex().autodiff();
+    let mut net = CbNet::new(arch, Some(classes), &device)?;
+    let mut stats = ObsStats::new(len);
+    stats.update(images);
+    let normalised = stats.normalise(images, cfg.clip);
+    let mut optim = AdamConfig::new().init();
+    let mut rng = StdRng::seed_from_u64(cfg.seed);
+    let n = labels.len();
+    let steps_per_epoch = n.div_ceil(cfg.batch_size);
+    let bar = if cfg.progress {
+        let b = ProgressBar::new((steps_per_epoch * cfg.epochs) as u64);
+        b.set_style(
+            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps {msg} ({eta})")
+                .map_err(|_| TrainError::Internal("progress template"))?,
+        );
+        b.set_prefix("train");
+        b
+    } else {
+        ProgressBar::hidden()
+    };
+    let mut log = Vec::new();
+    let mut order: Vec<usize> = (0..n).collect();
+    let [c, h, w] = [arch.input.channels, arch.input.height, arch.input.width].map(usize::from);
+    let mut step = 0u64;
+    for epoch in 0..cfg.epochs {
+        order.shuffle(&mut rng);
+        for batch in order.chunks(cfg.batch_size) {
+            let b = batch.len();
+            let mut x = Vec::with_capacity(b * len);
+            let mut y = Vec::with_capacity(b);
+            for &i in batch {
+                x.extend_from_slice(&normalised[i * len..(i + 1) * len]);
+                y.push(i64::from(labels[i]));
+            }
+            let eps: Vec<f32> = (0..b * usize::from(latent))
+                .map(|_| StandardNormal.sample(&mut rng))
+                .collect();
+            let xt = Tensor::<4>::from_data(TensorData::new(x, [b, c, h, w]), &device);
+            let yt = Tensor::<1, Int>::from_data(TensorData::new(y, [b]), &device);
+            let et =
+                Tensor::<2>::from_data(TensorData::new(eps, [b, usize::from(latent)]), &device);
+            let parts = vib_loss(&net, xt, Target::Categorical(yt), et, cfg.beta)?;
+            let row = LogRow {
+                step,
+                epoch,
+                loss: scalar(parts.total.clone()),
+                nll: scalar(parts.nll),
+                kl: scalar(parts.kl),
+            };
+            let grads = GradientsParams::from_grads(parts.total.backward(), &net);
+            net = optim.step(cfg.lr, net, grads);
+            bar.set_message(format!("loss {:.3} kl {:.2}", row.loss, row.kl));
+            bar.inc(1);
+            log.push(row);
+            step += 1;
+        }
+    }
+    bar.finish_and_clear();
+    Ok(Trained {
+        net: net.valid(),
+        stats,
+        log,
+        optim,
+    })
+}
