@@ -19,7 +19,10 @@ fn values<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, TrainError> {
         .map_err(|_| TrainError::Internal("parameter is not f32"))
 }
 
-fn linear_values(l: &Option<Linear>) -> Result<Option<(Vec<f32>, Vec<f32>)>, TrainError> {
+/// A dense layer's weight and bias values.
+type WeightBias = (Vec<f32>, Vec<f32>);
+
+fn linear_values(l: &Option<Linear>) -> Result<Option<WeightBias>, TrainError> {
     match l {
         Some(l) => {
             let w = values(l.weight.val())?;

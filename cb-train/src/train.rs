@@ -101,7 +101,9 @@ pub fn train_classifier(
             labels.len()
         )));
     }
-    if cfg.batch_size == 0 || cfg.epochs == 0 || !(cfg.lr > 0.0) || !(cfg.beta >= 0.0) {
+    let positive_lr = cfg.lr.is_finite() && cfg.lr > 0.0;
+    let valid_beta = cfg.beta.is_finite() && cfg.beta >= 0.0;
+    if cfg.batch_size == 0 || cfg.epochs == 0 || !positive_lr || !valid_beta {
         return Err(TrainError::Config(
             "batch size, epochs and lr must be positive, beta >= 0".into(),
         ));

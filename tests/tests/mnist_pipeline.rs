@@ -1,0 +1,85 @@
+//! End to end on real MNIST: load the IDX files, train CB with digit 7 made
+//! rare, export, score held-out digits with cb-core (the rare digit must score
+//! higher than the common one), and re-export the saved checkpoint to the same
+//! bytes.
+//!
+//! Data from `CB_MNIST_DIR` (default `../shared/data/mnist` from the workspace
+//! root). Without it the test says so and passes, unless `CB_REQUIRE_DATA=1`
+//! (CI sets it), where a missing directory fails.
+
+use std::path::PathBuf;
+
+use burn::prelude::*;
+use cb_core::blob::Preprocess;
+use cb_train::data::idx;
+use cb_train::novelty_demo::{DemoConfig, run};
+use cb_train::train::TrainConfig;
+
+fn data_dir() -> Option<PathBuf> {
+    let dir = std::env::var_os("CB_MNIST_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mnist")
+        });
+    if dir.exists() {
+        Some(dir)
+    } else if std::env::var("CB_REQUIRE_DATA").as_deref() == Ok("1") {
+        panic!("MNIST not found at {} (CB_REQUIRE_DATA=1)", dir.display());
+    } else {
+        eprintln!(
+            "skipping: MNIST not found at {}; set CB_MNIST_DIR",
+            dir.display()
+        );
+        None
+    }
+}
+
+#[test]
+fn mnist_loads_with_the_documented_first_labels() {
+    let Some(dir) = data_dir() else { return };
+    let d = idx::load_dir(&dir).unwrap();
+    assert_eq!(d.train.images.count, 60_000);
+    assert_eq!(d.test.images.count, 10_000);
+    assert_eq!((d.train.images.rows, d.train.images.cols), (28, 28));
+    assert_eq!(&d.train.labels[..10], &[5, 0, 4, 1, 9, 2, 1, 3, 1, 4]);
+}
+
+#[test]
+fn rare_digit_scores_higher_and_the_checkpoint_reexports_identically() {
+    let Some(dir) = data_dir() else { return };
+    let out = tempfile::tempdir().unwrap();
+    let cfg = DemoConfig {
+        data_dir: dir,
+        out: out.path().to_path_buf(),
+        rare: 7,
+        common: 1,
+        retain: 0.02,
+        train_size: 8000,
+        train: TrainConfig {
+            epochs: 2,
+            progress: false,
+            ..TrainConfig::default()
+        },
+    };
+    let r = run(&cfg).unwrap();
+    assert!(r.rare_kl > r.common_kl, "{r:?}");
+    println!("rare {:.2} vs common {:.2} nats", r.rare_kl, r.common_kl);
+
+    let device = Device::flex();
+    let (net, _, meta) = cb_train::checkpoint::load(
+        &out.path().join("checkpoint"),
+        burn::optim::AdamConfig::new().init(),
+        &device,
+    )
+    .unwrap();
+    let pre = Preprocess {
+        pixel_scale: 1.0 / 255.0,
+        clip: meta.clip,
+    };
+    let again = cb_train::export::to_blob(&net, &meta.obs_stats, pre)
+        .unwrap()
+        .to_bytes()
+        .unwrap();
+    let written = std::fs::read(out.path().join("compressor.cbnb")).unwrap();
+    assert_eq!(again, written);
+}
