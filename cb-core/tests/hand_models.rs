@@ -98,6 +98,7 @@ fn one_conv_model_by_hand() {
         p.bonus
     );
     assert!((want - 1.786_853).abs() < 1e-6);
+    assert!((p.sigma_sum() - 2.0).abs() < 1e-5);
 }
 
 /// One dense layer with every head. Input 1x1x2 as raw pixels [0, 255] with

@@ -82,3 +82,78 @@ pub fn vib_loss(
         kl,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cb_core::blob::{Architecture, Heads, InputShape, Layer};
+
+    fn scalar(t: Tensor<1>) -> f32 {
+        t.into_data().try_into_vec::<f32>().unwrap()[0]
+    }
+
+    #[test]
+    fn kl_matches_the_closed_form_and_is_finite_for_extreme_pre_activations() {
+        let device = Device::flex();
+        // mu = 1, sigma = softplus(0) = ln 2; and a = -200 (sigma underflows).
+        let mu = Tensor::<2>::from_data(TensorData::new(vec![1.0f32, 0.0], [1, 2]), &device);
+        let pre = Tensor::<2>::from_data(TensorData::new(vec![0.0f32, -200.0], [1, 2]), &device);
+        let got = f64::from(scalar(kl_per_sample(mu, pre)));
+        let s = std::f64::consts::LN_2;
+        let want = 0.5 * (1.0 + s * s - (s * s).ln() - 1.0) + 0.5 * (0.0 + 0.0 + 400.0 - 1.0);
+        assert!((got - want).abs() < 1e-3, "{got} vs {want}");
+    }
+
+    #[test]
+    fn gaussian_target_with_zero_noise_and_beta_zero_is_the_squared_error() {
+        let device = Device::flex();
+        let arch = Architecture {
+            input: InputShape {
+                channels: 1,
+                height: 1,
+                width: 2,
+            },
+            layers: heapless::Vec::from_slice(&[Layer::Flatten]).unwrap(),
+            heads: Heads {
+                latent: Some(2),
+                policy_actions: None,
+                value_outputs: None,
+            },
+        };
+        let net = CbNet::new(&arch, Some(1), &device).unwrap();
+        let x = Tensor::<4>::from_data(TensorData::new(vec![0.3f32, -0.7], [1, 1, 1, 2]), &device);
+        let y = Tensor::<2>::from_data(TensorData::new(vec![2.0f32], [1, 1]), &device);
+        let eps = Tensor::<2>::zeros([1, 2], &device);
+        let parts = vib_loss(&net, x.clone(), Target::Gaussian(y), eps, 0.0).unwrap();
+        // By hand: z = mu(x); prediction = decoder(z); nll = (prediction - 2)^2.
+        let (mu, _) = net.posterior(net.features(x)).unwrap();
+        let pred = scalar(net.decoder.as_ref().unwrap().forward(mu).reshape([1]));
+        let want = (pred - 2.0).powi(2);
+        assert!((scalar(parts.nll.clone()) - want).abs() < 1e-5);
+        assert!((scalar(parts.total) - scalar(parts.nll)).abs() < 1e-7);
+        assert!(scalar(parts.kl) > 0.0);
+    }
+
+    #[test]
+    fn missing_decoder_is_an_error() {
+        let device = Device::flex();
+        let arch = Architecture {
+            input: InputShape {
+                channels: 1,
+                height: 1,
+                width: 1,
+            },
+            layers: heapless::Vec::from_slice(&[Layer::Flatten]).unwrap(),
+            heads: Heads {
+                latent: Some(1),
+                policy_actions: None,
+                value_outputs: None,
+            },
+        };
+        let net = CbNet::new(&arch, None, &device).unwrap();
+        let x = Tensor::<4>::zeros([1, 1, 1, 1], &device);
+        let y = Tensor::<2>::zeros([1, 1], &device);
+        let eps = Tensor::<2>::zeros([1, 1], &device);
+        assert!(vib_loss(&net, x, Target::Gaussian(y), eps, 1e-3).is_err());
+    }
+}

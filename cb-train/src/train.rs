@@ -62,16 +62,38 @@ pub struct LogRow {
     pub kl: f32,
 }
 
+/// State to continue a run from (as loaded from a checkpoint with
+/// [`crate::checkpoint::load`] on an autodiff device, see [`training_device`]).
+pub struct Resume {
+    /// The network so far.
+    pub net: CbNet,
+    /// Adam's moments so far.
+    pub optim: ModuleOptimizer,
+    /// The observation statistics the run started with.
+    pub stats: ObsStats,
+    /// Steps already taken.
+    pub step: u64,
+}
+
+/// The device training runs on: burn-flex with autodiff.
+pub fn training_device() -> Device {
+    Device::flex().autodiff()
+}
+
 /// A trained network with the statistics and log of its run.
 pub struct Trained {
     /// The network, on the inference (non-autodiff) device.
     pub net: CbNet,
+    /// The network on the training device (to save and resume from).
+    pub train_net: CbNet,
     /// Observation statistics of the training set.
     pub stats: ObsStats,
     /// Loss per step.
     pub log: Vec<LogRow>,
     /// Optimiser state (for checkpoints).
     pub optim: ModuleOptimizer,
+    /// Steps taken in all, including those before a resume.
+    pub step: u64,
 }
 
 fn scalar(t: Tensor<1>) -> f32 {
@@ -90,6 +112,19 @@ pub fn train_classifier(
     labels: &[u8],
     classes: usize,
     cfg: &TrainConfig,
+) -> Result<Trained, TrainError> {
+    train_classifier_from(arch, images, labels, classes, cfg, None)
+}
+
+/// [`train_classifier`], continuing from `resume` when given: its network,
+/// optimiser state, observation statistics and step count carry on.
+pub fn train_classifier_from(
+    arch: &Architecture,
+    images: &[f32],
+    labels: &[u8],
+    classes: usize,
+    cfg: &TrainConfig,
+    resume: Option<Resume>,
 ) -> Result<Trained, TrainError> {
     let len = usize::from(arch.input.channels)
         * usize::from(arch.input.height)
@@ -111,12 +146,24 @@ pub fn train_classifier(
     let latent = arch.heads.latent.ok_or(TrainError::Config(
         "the architecture has no compressor head".into(),
     ))?;
-    let device = Device::flex().autodiff();
-    let mut net = CbNet::new(arch, Some(classes), &device)?;
-    let mut stats = ObsStats::new(len);
-    stats.update(images);
+    let device = training_device();
+    let (mut net, mut optim, stats, mut step) = match resume {
+        Some(r) => {
+            if r.net.arch != *arch || r.stats.len() != len {
+                return Err(TrainError::Config(
+                    "the checkpoint is for another architecture".into(),
+                ));
+            }
+            (r.net, r.optim, r.stats, r.step)
+        }
+        None => {
+            let mut stats = ObsStats::new(len);
+            stats.update(images);
+            let net = CbNet::new(arch, Some(classes), &device)?;
+            (net, AdamConfig::new().init(), stats, 0)
+        }
+    };
     let normalised = stats.normalise(images, cfg.clip);
-    let mut optim = AdamConfig::new().init();
     let mut rng = StdRng::seed_from_u64(cfg.seed);
     let n = labels.len();
     let steps_per_epoch = n.div_ceil(cfg.batch_size);
@@ -134,7 +181,6 @@ pub fn train_classifier(
     let mut log = Vec::new();
     let mut order: Vec<usize> = (0..n).collect();
     let [c, h, w] = [arch.input.channels, arch.input.height, arch.input.width].map(usize::from);
-    let mut step = 0u64;
     for epoch in 0..cfg.epochs {
         order.shuffle(&mut rng);
         for batch in order.chunks(cfg.batch_size) {
@@ -171,8 +217,116 @@ pub fn train_classifier(
     bar.finish_and_clear();
     Ok(Trained {
         net: net.valid(),
+        train_net: net,
         stats,
         log,
         optim,
+        step,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use cb_core::blob::{Activation, Heads, InputShape, Layer};
+
+    /// 1x6x6 images: class 0 dark, class 1 bright, each with pixel jitter.
+    fn toy() -> (Architecture, Vec<f32>, Vec<u8>) {
+        let arch = Architecture {
+            input: InputShape {
+                channels: 1,
+                height: 6,
+                width: 6,
+            },
+            layers: heapless::Vec::from_slice(&[
+                Layer::Conv2d {
+                    out_channels: 4,
+                    kernel: [3, 3],
+                    stride: [1, 1],
+                    padding: [0, 0],
+                },
+                Layer::Activation(Activation::Relu),
+                Layer::Flatten,
+            ])
+            .unwrap(),
+            heads: Heads {
+                latent: Some(4),
+                policy_actions: None,
+                value_outputs: None,
+            },
+        };
+        let mut images = Vec::new();
+        let mut labels = Vec::new();
+        for i in 0..256u32 {
+            let class = (i % 2) as u8;
+            for p in 0..36u32 {
+                let jitter = ((i * 31 + p * 17) % 13) as f32 / 100.0;
+                images.push(if class == 0 {
+                    0.1 + jitter
+                } else {
+                    0.8 - jitter
+                });
+            }
+            labels.push(class);
+        }
+        (arch, images, labels)
+    }
+
+    #[test]
+    fn resuming_from_a_checkpoint_continues_the_run() {
+        let (arch, images, labels) = toy();
+        let cfg = TrainConfig {
+            epochs: 4,
+            batch_size: 32,
+            lr: 1e-2,
+            progress: false,
+            ..TrainConfig::default()
+        };
+        let first = train_classifier(&arch, &images, &labels, 2, &cfg).unwrap();
+        assert_eq!(first.step, 32);
+        let dir = tempfile::tempdir().unwrap();
+        let ck = dir.path().join("ck");
+        let meta = crate::checkpoint::Meta {
+            architecture: arch.clone(),
+            decoder_out: Some(2),
+            obs_stats: first.stats.clone(),
+            step: first.step,
+            beta: cfg.beta,
+            clip: cfg.clip,
+        };
+        crate::checkpoint::save(&ck, &first.train_net, &first.optim, &meta).unwrap();
+        let (net, optim, meta) =
+            crate::checkpoint::load(&ck, AdamConfig::new().init(), &training_device()).unwrap();
+        let resume = Resume {
+            net,
+            optim,
+            stats: meta.obs_stats,
+            step: meta.step,
+        };
+        let second = train_classifier_from(&arch, &images, &labels, 2, &cfg, Some(resume)).unwrap();
+        assert_eq!(second.step, 64);
+        assert_eq!(second.log[0].step, 32);
+        // The resumed run starts where the first ended, not from a fresh
+        // network: its first loss is well below the first run's first loss.
+        let start = first.log[0].loss;
+        let resumed = second.log[0].loss;
+        let end = first.log.last().unwrap().loss;
+        assert!(
+            resumed < 0.5 * start,
+            "first {start}, end {end}, resumed {resumed}"
+        );
+    }
+
+    #[test]
+    fn bad_configuration_is_an_error() {
+        let (arch, images, labels) = toy();
+        let cfg = TrainConfig {
+            lr: f64::NAN,
+            ..TrainConfig::default()
+        };
+        assert!(train_classifier(&arch, &images, &labels, 2, &cfg).is_err());
+        assert!(
+            train_classifier(&arch, &images[1..], &labels, 2, &TrainConfig::default()).is_err()
+        );
+    }
 }

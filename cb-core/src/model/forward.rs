@@ -79,6 +79,14 @@ pub struct Posterior<'s> {
     pub bonus: f32,
 }
 
+impl Posterior<'_> {
+    /// `sum_k sigma_k`: the bonus of CB-noKL (the same network trained with
+    /// `beta = 0`, whose KL carries no novelty), per the paper's Section 5.
+    pub fn sigma_sum(&self) -> f32 {
+        self.sigma.iter().sum()
+    }
+}
+
 /// Everything one forward pass computes; each head that the model lacks is `None`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Outputs<'s> {
