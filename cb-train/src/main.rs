@@ -50,6 +50,10 @@ enum Command {
         /// Random seed.
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// Continue from a checkpoint of an earlier run with the same data
+        /// settings (e.g. out/novelty-demo/checkpoint) for --epochs more epochs.
+        #[arg(long)]
+        resume: Option<PathBuf>,
     },
     /// Export a checkpoint's network as a cb-core blob (f32).
     Export {
@@ -80,8 +84,20 @@ enum Command {
     },
 }
 
-fn main() -> Result<()> {
-    match Cli::parse().command {
+/// Errors are printed as one line with their causes (no backtrace) and exit
+/// with status 1; clap reports bad flags itself with status 2.
+fn main() -> std::process::ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
         Command::NoveltyDemo {
             data_dir,
             out,
@@ -92,6 +108,7 @@ fn main() -> Result<()> {
             epochs,
             beta,
             seed,
+            resume,
         } => {
             let cfg = novelty_demo::DemoConfig {
                 data_dir,
@@ -106,6 +123,7 @@ fn main() -> Result<()> {
                     seed,
                     ..TrainConfig::default()
                 },
+                resume,
             };
             let r = novelty_demo::run(&cfg)?;
             println!(

@@ -30,6 +30,9 @@ pub struct DemoConfig {
     pub train_size: usize,
     /// Training settings.
     pub train: TrainConfig,
+    /// Continue from this checkpoint (written by an earlier run with the same
+    /// data settings) for `train.epochs` more epochs.
+    pub resume: Option<PathBuf>,
 }
 
 /// What the demo measured.
@@ -117,7 +120,23 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     }
     let arch = mnist_compressor();
     let t0 = std::time::Instant::now();
-    let trained = train::train_classifier(&arch, &images, &labels, 10, &cfg.train)?;
+    let resume = match &cfg.resume {
+        Some(dir) => {
+            let (net, optim, meta) = crate::checkpoint::load(
+                dir,
+                burn::optim::AdamConfig::new().init(),
+                &train::training_device(),
+            )?;
+            Some(train::Resume {
+                net,
+                optim,
+                stats: meta.obs_stats,
+                step: meta.step,
+            })
+        }
+        None => None,
+    };
+    let trained = train::train_classifier_from(&arch, &images, &labels, 10, &cfg.train, resume)?;
     let train_seconds = t0.elapsed().as_secs_f64();
 
     std::fs::create_dir_all(&cfg.out).map_err(|e| TrainError::io(&cfg.out, e))?;
@@ -145,13 +164,13 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         architecture: arch.clone(),
         decoder_out: Some(10),
         obs_stats: trained.stats.clone(),
-        step: trained.log.len() as u64,
+        step: trained.step,
         beta: cfg.train.beta,
         clip: cfg.train.clip,
     };
     crate::checkpoint::save(
         &cfg.out.join("checkpoint"),
-        &trained.net,
+        &trained.train_net,
         &trained.optim,
         &meta,
     )?;

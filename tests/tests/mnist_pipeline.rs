@@ -60,6 +60,7 @@ fn rare_digit_scores_higher_and_the_checkpoint_reexports_identically() {
             progress: false,
             ..TrainConfig::default()
         },
+        resume: None,
     };
     let r = run(&cfg).unwrap();
     assert!(r.rare_kl > r.common_kl, "{r:?}");
