@@ -101,18 +101,22 @@ pub fn forward(
 fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
     let [out_h, out_w] = shape.out_hw().ok_or(Error::SizeOverflow)?;
     let k = shape.patch_len().ok_or(Error::SizeOverflow)?;
-    let positions = out_h * out_w;
-    let plane = shape.in_h * shape.in_w;
+    // Checked here, once: every index below is bounded by these products.
+    let positions = out_h.checked_mul(out_w).ok_or(Error::SizeOverflow)?;
+    let plane = shape
+        .in_h
+        .checked_mul(shape.in_w)
+        .ok_or(Error::SizeOverflow)?;
+    let input_len = plane.checked_mul(shape.in_c).ok_or(Error::SizeOverflow)?;
+    isize::try_from(input_len).map_err(|_| Error::SizeOverflow)?;
     let (h, w) = (shape.in_h as isize, shape.in_w as isize);
     let [kh, kw] = shape.kernel;
     let [sh, sw] = shape.stride;
     let [ph, pw] = shape.padding;
-    let input = input
-        .get(..plane * shape.in_c)
-        .ok_or(Error::ScratchTooSmall {
-            needed: plane * shape.in_c,
-            found: input.len(),
-        })?;
+    let input = input.get(..input_len).ok_or(Error::ScratchTooSmall {
+        needed: input_len,
+        found: input.len(),
+    })?;
     for (q, panel) in packed.chunks_exact_mut(k.max(1)).enumerate() {
         // Per lane: top-left input coordinate of its receptive field, and
         // whether it is a real position whose field lies inside the input.
