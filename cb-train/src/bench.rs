@@ -63,8 +63,16 @@ pub fn bench_model(
         usize::from(arch.input.height),
         usize::from(arch.input.width),
     ];
+    // burn's side normalises the raw observation too, as cb-core does, with
+    // the statistics converted once outside the timed loop.
+    let (mean, std) = (stats.mean_f32(), stats.std_f32());
     let burn_once = || -> f32 {
-        let x = stats.normalise(&obs, pre.clip);
+        let x: Vec<f32> = obs
+            .iter()
+            .zip(&mean)
+            .zip(&std)
+            .map(|((&v, &m), &s)| ((v - m) / s).clamp(-pre.clip, pre.clip))
+            .collect();
         let xt = Tensor::<4>::from_data(TensorData::new(x, shape), &device);
         match net.posterior(net.features(xt)) {
             Some((mu, pre_sigma)) => kl_per_sample(mu, pre_sigma)
