@@ -65,14 +65,9 @@ pub fn bench_model(
     ];
     // burn's side normalises the raw observation too, as cb-core does, with
     // the statistics converted once outside the timed loop.
-    let (mean, std) = (stats.mean_f32(), stats.std_f32());
+    let frozen = stats.frozen();
     let burn_once = || -> f32 {
-        let x: Vec<f32> = obs
-            .iter()
-            .zip(&mean)
-            .zip(&std)
-            .map(|((&v, &m), &s)| ((v - m) / s).clamp(-pre.clip, pre.clip))
-            .collect();
+        let x = frozen.normalise(&obs, pre.clip);
         let xt = Tensor::<4>::from_data(TensorData::new(x, shape), &device);
         match net.posterior(net.features(xt)) {
             Some((mu, pre_sigma)) => kl_per_sample(mu, pre_sigma)

@@ -62,8 +62,9 @@ fn layer_params(net: &CbNet) -> Vec<Option<Param2>> {
         .collect()
 }
 
-/// Export `net` with observation statistics `stats` as a cb-core blob
-/// (validated by cb-core before it is returned).
+/// Export `net` with observation statistics `stats` as a cb-core blob. The
+/// slots and lengths are checked here; [`OwnedBlob::to_bytes`] runs cb-core's
+/// full validation when the blob is written, so it is not encoded twice.
 pub fn to_blob(
     net: &CbNet,
     stats: &ObsStats,
@@ -107,7 +108,6 @@ pub fn to_blob(
     let blob = OwnedBlob::build(net.arch.clone(), preprocess, |spec| {
         tensors.remove(&spec.slot).unwrap_or_default()
     })?;
-    blob.to_bytes()?;
     Ok(blob)
 }
 

@@ -109,8 +109,9 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     let mut keep_rare = rare_idx.clone();
     keep_rare.shuffle(&mut rng);
     keep_rare.truncate((rare_idx.len() as f64 * cfg.retain).round() as usize);
+    let kept: std::collections::HashSet<usize> = keep_rare.iter().copied().collect();
     let chosen: Vec<usize> = (0..n)
-        .filter(|&i| train.labels[i] != cfg.rare || keep_rare.contains(&i))
+        .filter(|&i| train.labels[i] != cfg.rare || kept.contains(&i))
         .collect();
     let mut images = Vec::with_capacity(chosen.len() * 784);
     let mut labels = Vec::with_capacity(chosen.len());

@@ -86,20 +86,40 @@ impl ObsStats {
             .collect()
     }
 
-    /// `clip((x - mean) / std, -clip, clip)` for a batch, with the same f32
-    /// arithmetic cb-core uses, so trainer and core see identical inputs.
+    /// The f32 mean and std the blob will carry, for normalising many batches
+    /// without re-deriving them.
+    pub fn frozen(&self) -> FrozenStats {
+        FrozenStats {
+            mean: self.mean_f32(),
+            std: self.std_f32(),
+        }
+    }
+
+    /// `clip((x - mean) / std, -clip, clip)` for a batch (see [`FrozenStats`]).
     pub fn normalise(&self, batch: &[f32], clip: f32) -> Vec<f32> {
-        let (mean, std) = (self.mean_f32(), self.std_f32());
-        let len = self.len().max(1);
+        self.frozen().normalise(batch, clip)
+    }
+}
+
+/// Observation statistics as exported: f32 mean and floored std.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrozenStats {
+    /// Per-pixel mean.
+    pub mean: Vec<f32>,
+    /// Per-pixel standard deviation.
+    pub std: Vec<f32>,
+}
+
+impl FrozenStats {
+    /// `clip((x - mean) / std, -clip, clip)` per element of a batch of whole
+    /// observations, with the same f32 arithmetic cb-core uses, so trainer and
+    /// core see identical inputs.
+    pub fn normalise(&self, batch: &[f32], clip: f32) -> Vec<f32> {
+        let per_obs = self.mean.iter().zip(&self.std).cycle();
         batch
-            .chunks(len)
-            .flat_map(|obs| {
-                obs.iter()
-                    .zip(&mean)
-                    .zip(&std)
-                    .map(|((&x, &m), &s)| ((x - m) / s).clamp(-clip, clip))
-                    .collect::<Vec<_>>()
-            })
+            .iter()
+            .zip(per_obs)
+            .map(|(&x, (&m, &s))| ((x - m) / s).clamp(-clip, clip))
             .collect()
     }
 }
