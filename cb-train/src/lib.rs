@@ -13,8 +13,10 @@ pub mod error;
 pub mod export;
 pub mod loss;
 pub mod model;
+pub mod novelty;
 pub mod novelty_demo;
 pub mod obs_stats;
+pub mod plot;
 pub mod train;
 
 pub use error::TrainError;

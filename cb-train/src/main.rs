@@ -82,6 +82,75 @@ enum Command {
         /// The blob file.
         blob: PathBuf,
     },
+    /// The static novelty experiment of the paper's Section 5.1: Fig. 3, the
+    /// Fig. 4 heat maps and Table 1 (SDR) for CB, CB-noKL, RND and SimHash.
+    /// Finished cells are kept under --out and skipped by a rerun.
+    Novelty(NoveltyArgs),
+    /// Data-set tools.
+    Data {
+        #[command(subcommand)]
+        command: DataCommand,
+    },
+}
+
+#[derive(Subcommand)]
+enum DataCommand {
+    /// Download the official IDX files and check their SHA-256.
+    Fetch {
+        /// mnist or fashion-mnist.
+        #[arg(long)]
+        dataset: String,
+        /// Folder to write the four files to.
+        #[arg(long)]
+        dir: PathBuf,
+    },
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// 5 x 5 grid, 2 Fig. 3 classes, 1 Fig. 4 class, 1 seed, 500 images per
+    /// class (about 20 minutes per data set on 2 cores).
+    Quick,
+    /// The paper's 9 x 9 grid, all classes, 3 seeds, all images (days).
+    Full,
+}
+
+#[derive(clap::Args)]
+struct NoveltyArgs {
+    /// mnist or fashion-mnist (selects the paper's reference numbers too).
+    #[arg(long, default_value = "mnist")]
+    dataset: String,
+    /// Folder with the four IDX files; defaults to ../shared/data/<dataset>.
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Output folder; defaults to out/novelty/<dataset>-<mode>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Protocol size.
+    #[arg(long, value_enum, default_value = "quick")]
+    mode: Mode,
+    /// Worker threads (cells trained at once).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Override: passes over the training set.
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Override: training images per class (0 = all).
+    #[arg(long)]
+    per_class: Option<usize>,
+    /// Override: CB's KL weight beta.
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override: seeds, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    seeds: Option<Vec<u64>>,
+    /// Override: target classes of both figures, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    targets: Option<Vec<u8>>,
+    /// Override: distractions (box, noise, object), comma-separated; `none`
+    /// runs Fig. 3 only.
+    #[arg(long, value_delimiter = ',')]
+    distractions: Option<Vec<String>>,
 }
 
 /// Errors are printed as one line with their causes (no backtrace) and exit
@@ -241,6 +310,84 @@ fn run(cli: Cli) -> Result<()> {
                 model.scratch_len() * 4
             );
         }
+        Command::Novelty(args) => novelty(args)?,
+        Command::Data {
+            command: DataCommand::Fetch { dataset, dir },
+        } => {
+            let source: cb_train::data::fetch::Source = dataset.parse()?;
+            for path in cb_train::data::fetch::fetch(source, &dir)? {
+                println!("ok (SHA-256 verified): {}", path.display());
+            }
+        }
     }
+    Ok(())
+}
+
+fn novelty(args: NoveltyArgs) -> Result<()> {
+    use cb_train::novelty::experiment::{self, NoveltyConfig, RunOptions};
+    let mode_name = match args.mode {
+        Mode::Quick => "quick",
+        Mode::Full => "full",
+    };
+    if !["mnist", "fashion-mnist"].contains(&args.dataset.as_str()) {
+        anyhow::bail!("--dataset must be mnist or fashion-mnist");
+    }
+    let mut cfg = match args.mode {
+        Mode::Quick => NoveltyConfig::quick(&args.dataset),
+        Mode::Full => NoveltyConfig::full(&args.dataset),
+    };
+    if let Some(e) = args.epochs {
+        cfg.epochs = e;
+    }
+    if let Some(p) = args.per_class {
+        cfg.per_class = p;
+    }
+    if let Some(b) = args.beta {
+        cfg.beta = b;
+    }
+    if let Some(s) = args.seeds {
+        cfg.seeds = s;
+    }
+    if let Some(t) = args.targets {
+        cfg.fig3_targets = t.clone();
+        cfg.fig4_targets = t;
+    }
+    if let Some(d) = args.distractions {
+        cfg.distractions = d
+            .iter()
+            .filter(|s| s.as_str() != "none")
+            .map(|s| s.parse())
+            .collect::<Result<_, cb_train::TrainError>>()?;
+    }
+    let opts = RunOptions {
+        data_dir: args
+            .data_dir
+            .unwrap_or_else(|| PathBuf::from("../shared/data").join(&args.dataset)),
+        out: args
+            .out
+            .unwrap_or_else(|| PathBuf::from(format!("out/novelty/{}-{mode_name}", args.dataset))),
+        jobs: args.jobs,
+        progress: true,
+    };
+    let s = experiment::run(&cfg, &opts)?;
+    println!(
+        "{}: {} of {} cells done ({} now, {:.0} s wall)",
+        s.dataset, s.cells_done, s.cells_total, s.cells_run_now, s.run_seconds
+    );
+    print!("{}", cb_train::novelty::report::table1_markdown(&cfg, &s));
+    for c in &s.fig3 {
+        println!(
+            "Fig. 3 class {}: KL {:?} over p_t {:?}; Spearman {:.2}, non-increasing: {}",
+            c.target,
+            c.mean_kl
+                .iter()
+                .map(|v| (v * 100.0).round() / 100.0)
+                .collect::<Vec<_>>(),
+            c.p_t,
+            c.spearman,
+            c.non_increasing
+        );
+    }
+    println!("report: {}", opts.out.join("report.md").display());
     Ok(())
 }

@@ -116,6 +116,24 @@ impl CbNet {
         })
     }
 
+    /// [`CbNet::new`] with burn's generator seeded by `seed`, reproducibly even
+    /// when other threads build networks at the same time: seeding, drawing and
+    /// materialising the (lazily initialised) parameters happen under one
+    /// process-wide lock.
+    pub fn new_seeded(
+        arch: &Architecture,
+        decoder_out: Option<usize>,
+        device: &Device,
+        seed: u64,
+    ) -> Result<Self, TrainError> {
+        static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        device.seed(seed);
+        let net = Self::new(arch, decoder_out, device)?;
+        net.visit(&mut Materialise);
+        Ok(net)
+    }
+
     /// The trunk's flat features for a batch of normalised observations
     /// `[batch, C, H, W]` -> `[batch, F]`.
     pub fn features(&self, x: Tensor<4>) -> Tensor<2> {
@@ -152,6 +170,15 @@ impl CbNet {
             }
             _ => None,
         }
+    }
+}
+
+/// Forces every lazily initialised parameter to draw its values now.
+struct Materialise;
+
+impl burn::module::ModuleVisitor for Materialise {
+    fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+        let _ = param.val();
     }
 }
 

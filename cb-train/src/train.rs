@@ -96,7 +96,17 @@ pub struct Trained {
     pub step: u64,
 }
 
-fn scalar(t: Tensor<1>) -> f32 {
+/// Serialises network construction, so that seeding burn's global generator
+/// and drawing the initial weights happen together even when several
+/// trainings run on different threads.
+pub fn init_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    LOCK.lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// The first element of a one-element tensor (NaN if it has none).
+pub fn scalar(t: Tensor<1>) -> f32 {
     t.into_data()
         .try_into_vec::<f32>()
         .ok()
@@ -159,7 +169,7 @@ pub fn train_classifier_from(
         None => {
             let mut stats = ObsStats::new(len);
             stats.update(images);
-            let net = CbNet::new(arch, Some(classes), &device)?;
+            let net = CbNet::new_seeded(arch, Some(classes), &device, cfg.seed ^ 0xC0DE)?;
             (net, AdamConfig::new().init(), stats, 0)
         }
     };

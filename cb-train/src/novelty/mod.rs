@@ -1,0 +1,10 @@
+//! The static novelty-detection experiment (paper Section 5.1): distractions,
+//! the four novelty measures, the SDR metric and the Fig. 3 / Fig. 4 / Table 1
+//! pipeline.
+
+pub mod distraction;
+pub mod experiment;
+pub mod report;
+pub mod rnd;
+pub mod sdr;
+pub mod simhash;

@@ -1,0 +1,463 @@
+//! Aggregation of finished cells into Fig. 3, Fig. 4 and Table 1: CSV, PNG and
+//! markdown, plus a JSON summary.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::error::TrainError;
+use crate::novelty::distraction::Distraction;
+use crate::novelty::experiment::{CellResult, Method, NoveltyConfig};
+use crate::novelty::sdr::{self, SdrReport};
+use crate::plot::{self, HeatMap, Series};
+
+/// One Fig. 3 curve: mean test KL (over seeds) per retention ratio.
+#[derive(Debug, Clone, Serialize)]
+pub struct Fig3Curve {
+    /// Target class.
+    pub target: u8,
+    /// Retention ratios with a result.
+    pub p_t: Vec<f64>,
+    /// Mean KL at each.
+    pub mean_kl: Vec<f64>,
+    /// Spearman correlation of the curve with `p_t` (-1 is a perfect detector).
+    pub spearman: f64,
+    /// Whether the curve never rises.
+    pub non_increasing: bool,
+}
+
+/// One Table 1 entry.
+#[derive(Debug, Clone, Serialize)]
+pub struct Table1Entry {
+    /// Method.
+    pub method: Method,
+    /// Distraction type.
+    pub distraction: Distraction,
+    /// SDR of the heat map (`None` if the map is incomplete).
+    pub sdr: Option<SdrReport>,
+    /// The paper's SDR for this cell, where it reports one.
+    pub paper: Option<f64>,
+}
+
+/// What a run measured, as written to `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Data set label.
+    pub dataset: String,
+    /// Units in the experiment.
+    pub cells_total: usize,
+    /// Units with a result on disk.
+    pub cells_done: usize,
+    /// Units computed by this invocation.
+    pub cells_run_now: usize,
+    /// Wall time of this invocation's computing, seconds.
+    pub run_seconds: f64,
+    /// Sum of the per-unit wall times of all finished units, seconds.
+    pub compute_seconds: f64,
+    /// Fig. 3 curves.
+    pub fig3: Vec<Fig3Curve>,
+    /// Table 1.
+    pub table1: Vec<Table1Entry>,
+}
+
+/// The paper's Table 1 (SDR; box, noise, object).
+pub fn paper_sdr(dataset: &str, method: Method, d: Distraction) -> Option<f64> {
+    let row: [f64; 3] = match (dataset, method) {
+        ("mnist", Method::Cb) => [2.57, 1.76, 2.82],
+        ("mnist", Method::CbNoKl) => [1.11, 0.85, 0.80],
+        ("mnist", Method::Rnd) => [2.29, 0.57, 2.18],
+        ("mnist", Method::SimHash) => [0.06, 0.06, 0.05],
+        ("fashion-mnist", Method::Cb) => [4.97, 1.78, 3.09],
+        ("fashion-mnist", Method::CbNoKl) => [0.39, 0.26, 0.24],
+        ("fashion-mnist", Method::Rnd) => [1.44, 0.53, 1.70],
+        ("fashion-mnist", Method::SimHash) => [0.22, 0.07, 0.22],
+        _ => return None,
+    };
+    Some(match d {
+        Distraction::RandomBox => row[0],
+        Distraction::PixelNoise => row[1],
+        Distraction::Object => row[2],
+    })
+}
+
+fn csv_writer(path: &Path) -> Result<csv::Writer<std::fs::File>, TrainError> {
+    csv::Writer::from_path(path).map_err(|e| TrainError::Data {
+        path: path.into(),
+        reason: e.to_string(),
+    })
+}
+
+fn csv_err(path: &Path) -> impl Fn(csv::Error) -> TrainError + '_ {
+    move |e| TrainError::Data {
+        path: path.into(),
+        reason: e.to_string(),
+    }
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// The Fig. 4 heat map of `method` under `d`: rows `p_t`, columns `p_d`, each
+/// cell the mean over seeds and targets; `None` where no result exists.
+pub fn heat_map(
+    cfg: &NoveltyConfig,
+    results: &BTreeMap<String, CellResult>,
+    method: Method,
+    d: Distraction,
+) -> Vec<Vec<Option<f64>>> {
+    let mut acc: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    for r in results.values() {
+        if r.unit.distraction != Some(d) {
+            continue;
+        }
+        let i = cfg.p_t.iter().position(|&p| p == r.unit.p_t);
+        let j = cfg.p_d.iter().position(|&p| p == r.unit.p_d);
+        if let (Some(i), Some(j), Some(s)) = (i, j, r.score(method)) {
+            acc.entry((i, j)).or_default().push(s);
+        }
+    }
+    (0..cfg.p_t.len())
+        .map(|i| {
+            (0..cfg.p_d.len())
+                .map(|j| acc.get(&(i, j)).and_then(|v| mean(v)))
+                .collect()
+        })
+        .collect()
+}
+
+fn complete(map: &[Vec<Option<f64>>]) -> Option<Vec<Vec<f64>>> {
+    map.iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) -> Vec<Fig3Curve> {
+    cfg.fig3_targets
+        .iter()
+        .map(|&target| {
+            let mut p_t = Vec::new();
+            let mut mean_kl = Vec::new();
+            for &p in &cfg.p_t {
+                let v: Vec<f64> = results
+                    .values()
+                    .filter(|r| r.unit.distraction.is_none() && r.unit.target == target)
+                    .filter(|r| r.unit.p_t == p)
+                    .filter_map(|r| r.score(Method::Cb))
+                    .collect();
+                if let Some(m) = mean(&v) {
+                    p_t.push(p);
+                    mean_kl.push(m);
+                }
+            }
+            Fig3Curve {
+                target,
+                spearman: sdr::spearman(&mean_kl, &p_t),
+                non_increasing: sdr::non_increasing(&mean_kl),
+                p_t,
+                mean_kl,
+            }
+        })
+        .collect()
+}
+
+fn labels(v: &[f64]) -> Vec<String> {
+    v.iter().map(|p| format!("{p:.1}")).collect()
+}
+
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.digits$}"),
+        Some(x) => format!("{x}"),
+        None => "-".into(),
+    }
+}
+
+/// Write every output of the experiment under `out` and return the summary.
+pub fn write_all(
+    cfg: &NoveltyConfig,
+    results: &BTreeMap<String, CellResult>,
+    out: &Path,
+    run_seconds: f64,
+    cells_run_now: usize,
+) -> Result<Summary, TrainError> {
+    // Raw cells.
+    let cells_csv = out.join("cells.csv");
+    let mut w = csv_writer(&cells_csv)?;
+    w.write_record([
+        "figure",
+        "distraction",
+        "target",
+        "p_t",
+        "p_d",
+        "seed",
+        "method",
+        "mean",
+        "std",
+        "train_images",
+        "target_train_images",
+        "distracted_train_images",
+        "seconds",
+    ])
+    .map_err(csv_err(&cells_csv))?;
+    for r in results.values() {
+        for s in &r.scores {
+            let u = &r.unit;
+            w.write_record([
+                if u.distraction.is_some() {
+                    "fig4"
+                } else {
+                    "fig3"
+                }
+                .to_string(),
+                u.distraction
+                    .map(|d| d.name())
+                    .unwrap_or("none")
+                    .to_string(),
+                u.target.to_string(),
+                format!("{:.2}", u.p_t),
+                format!("{:.2}", u.p_d),
+                u.seed.to_string(),
+                s.method.name().to_string(),
+                format!("{:.6}", s.mean),
+                format!("{:.6}", s.std),
+                r.train_images.to_string(),
+                r.target_train_images.to_string(),
+                r.distracted_train_images.to_string(),
+                format!("{:.2}", s.seconds),
+            ])
+            .map_err(csv_err(&cells_csv))?;
+        }
+    }
+    w.flush().map_err(|e| TrainError::io(&cells_csv, e))?;
+
+    // Fig. 3.
+    let fig3 = fig3_curves(cfg, results);
+    let series: Vec<Series> = fig3
+        .iter()
+        .filter(|c| !c.p_t.is_empty())
+        .map(|c| Series {
+            label: format!("class {}", c.target),
+            points: c
+                .p_t
+                .iter()
+                .copied()
+                .zip(c.mean_kl.iter().copied())
+                .collect(),
+        })
+        .collect();
+    if !series.is_empty() {
+        plot::line_chart(
+            &out.join("fig3.png"),
+            &format!(
+                "Fig. 3 ({}): CB test KL of the held-out target class",
+                cfg.dataset
+            ),
+            "retention ratio p_t",
+            "mean KL (nats)",
+            &series,
+        )?;
+    }
+
+    // Fig. 4 and Table 1.
+    let fig4_csv = out.join("fig4.csv");
+    let mut w = csv_writer(&fig4_csv)?;
+    w.write_record(["distraction", "method", "p_t", "p_d", "mean_novelty"])
+        .map_err(csv_err(&fig4_csv))?;
+    let mut table1 = Vec::new();
+    for &d in &cfg.distractions {
+        let mut panels = Vec::new();
+        for &m in &cfg.methods {
+            let map = heat_map(cfg, results, m, d);
+            for (i, row) in map.iter().enumerate() {
+                for (j, v) in row.iter().enumerate() {
+                    if let Some(v) = v {
+                        w.write_record([
+                            d.name().to_string(),
+                            m.name().to_string(),
+                            format!("{:.2}", cfg.p_t[i]),
+                            format!("{:.2}", cfg.p_d[j]),
+                            format!("{v:.6}"),
+                        ])
+                        .map_err(csv_err(&fig4_csv))?;
+                    }
+                }
+            }
+            let full = complete(&map);
+            table1.push(Table1Entry {
+                method: m,
+                distraction: d,
+                sdr: full.as_ref().and_then(|g| sdr::sdr(g, &cfg.p_t)),
+                paper: paper_sdr(&cfg.dataset, m, d),
+            });
+            if let Some(values) = full {
+                panels.push(HeatMap {
+                    title: m.name().into(),
+                    rows: labels(&cfg.p_t),
+                    cols: labels(&cfg.p_d),
+                    values,
+                });
+            }
+        }
+        if !panels.is_empty() {
+            plot::heat_maps(
+                &out.join(format!("fig4_{}.png", d.name())),
+                &format!(
+                    "Fig. 4 ({}, {}): mean novelty of held-out target images (darker = higher)",
+                    cfg.dataset,
+                    d.name()
+                ),
+                "distraction probability p_d",
+                "retention ratio p_t",
+                &panels,
+            )?;
+        }
+    }
+    w.flush().map_err(|e| TrainError::io(&fig4_csv, e))?;
+
+    let table_csv = out.join("table1.csv");
+    let mut w = csv_writer(&table_csv)?;
+    w.write_record([
+        "dataset",
+        "method",
+        "distraction",
+        "signal",
+        "distraction_sd",
+        "sdr",
+        "row_spearman",
+        "paper_sdr",
+    ])
+    .map_err(csv_err(&table_csv))?;
+    for e in &table1 {
+        let s = e.sdr;
+        w.write_record([
+            cfg.dataset.clone(),
+            e.method.name().to_string(),
+            e.distraction.name().to_string(),
+            fmt_opt(s.map(|s| s.signal), 6),
+            fmt_opt(s.map(|s| s.distraction), 6),
+            fmt_opt(s.map(|s| s.sdr), 4),
+            fmt_opt(s.map(|s| s.row_spearman), 4),
+            fmt_opt(e.paper, 2),
+        ])
+        .map_err(csv_err(&table_csv))?;
+    }
+    w.flush().map_err(|e| TrainError::io(&table_csv, e))?;
+
+    let summary = Summary {
+        dataset: cfg.dataset.clone(),
+        cells_total: cfg.units().len(),
+        cells_done: results.len(),
+        cells_run_now,
+        run_seconds,
+        compute_seconds: results.values().map(|r| r.seconds).sum(),
+        fig3,
+        table1,
+    };
+    std::fs::write(out.join("report.md"), markdown(cfg, &summary))
+        .map_err(|e| TrainError::io(out.join("report.md"), e))?;
+    let json = serde_json::to_string_pretty(&summary)
+        .map_err(|_| TrainError::Internal("serialising the summary"))?;
+    std::fs::write(out.join("summary.json"), json)
+        .map_err(|e| TrainError::io(out.join("summary.json"), e))?;
+    Ok(summary)
+}
+
+/// Table 1 as a markdown table: measured SDR (row Spearman) beside the paper's.
+pub fn table1_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
+    let mut t = String::new();
+    let _ = write!(t, "| {} | ", cfg.dataset);
+    for d in &cfg.distractions {
+        let _ = write!(t, "{} SDR (row rho) | paper | ", d.name());
+    }
+    t.push('\n');
+    t.push_str("| --- |");
+    for _ in &cfg.distractions {
+        t.push_str(" ---: | ---: |");
+    }
+    t.push('\n');
+    for &m in &cfg.methods {
+        let _ = write!(t, "| {} |", m.name());
+        for &d in &cfg.distractions {
+            let e = s
+                .table1
+                .iter()
+                .find(|e| e.method == m && e.distraction == d);
+            let measured = match e.and_then(|e| e.sdr) {
+                Some(r) => format!("{:.2} ({:+.2})", r.sdr, r.row_spearman),
+                None => "-".into(),
+            };
+            let _ = write!(t, " {measured} | {} |", fmt_opt(e.and_then(|e| e.paper), 2));
+        }
+        t.push('\n');
+    }
+    t
+}
+
+fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "# Static novelty detection on {} (paper Section 5.1)\n",
+        cfg.dataset
+    );
+    let _ = writeln!(
+        md,
+        "Cells finished: {} of {} ({} computed by the last invocation in {:.0} s wall time; \
+         {:.0} s of per-cell wall time summed over all finished cells).\n",
+        s.cells_done, s.cells_total, s.cells_run_now, s.run_seconds, s.compute_seconds
+    );
+    let _ = writeln!(
+        md,
+        "Settings: p_t = {:?}, p_d = {:?}, seeds {:?}, Fig. 3 classes {:?}, Fig. 4 classes {:?}, \
+         {} training images per class (0 = all), {} epochs, batch {}, lr {}, beta {}, SimHash k = {} \
+         bits on {}x{} BASS cells with {} bins.\n",
+        cfg.p_t,
+        cfg.p_d,
+        cfg.seeds,
+        cfg.fig3_targets,
+        cfg.fig4_targets,
+        cfg.per_class,
+        cfg.epochs,
+        cfg.batch_size,
+        cfg.lr,
+        cfg.beta,
+        cfg.simhash.bits,
+        cfg.simhash.cell,
+        cfg.simhash.cell,
+        cfg.simhash.bins
+    );
+    md.push_str("## Table 1: Signal-to-Distraction Ratio\n\n");
+    md.push_str(
+        "SDR = S / D with S the standard deviation over p_t of the row means and D the mean over \
+         p_t of the standard deviation over p_d (see `cb-train/src/novelty/sdr.rs`); in brackets \
+         the Spearman correlation of the row means with p_t (negative = novelty falls as the \
+         target becomes common). The paper's formula is unpublished, so its numbers are a \
+         reference for the ordering, not for the values.\n\n",
+    );
+    md.push_str(&table1_markdown(cfg, s));
+    md.push_str("\n## Fig. 3: CB test KL by retention ratio\n\n| class | ");
+    for p in &cfg.p_t {
+        let _ = write!(md, "p_t {p:.1} | ");
+    }
+    md.push_str("Spearman | non-increasing |\n| --- |");
+    for _ in &cfg.p_t {
+        md.push_str(" ---: |");
+    }
+    md.push_str(" ---: | --- |\n");
+    for c in &s.fig3 {
+        let _ = write!(md, "| {} |", c.target);
+        for p in &cfg.p_t {
+            let v = c.p_t.iter().position(|q| q == p).map(|i| c.mean_kl[i]);
+            let _ = write!(md, " {} |", fmt_opt(v, 2));
+        }
+        let _ = writeln!(
+            md,
+            " {:.2} | {} |",
+            c.spearman,
+            if c.non_increasing { "yes" } else { "no" }
+        );
+    }
+    md.push_str("\nFigures: `fig3.png`, `fig4_<distraction>.png`; data: `cells.csv`, `fig4.csv`, `table1.csv`, `summary.json`.\n");
+    md
+}

@@ -1,0 +1,111 @@
+//! Random Network Distillation (Burda et al. 2019) for static images: a
+//! predictor learns to match the output of a fixed, randomly initialised
+//! target network; the bonus is the predictor's mean squared error.
+//!
+//! Both networks are [`CbNet`]s with the compressor's trunk and a linear head
+//! of [`RND_OUTPUTS`] outputs in the value slot, so they export as ordinary
+//! cb-core blobs and the bonus is computed by cb-core like CB's.
+
+use burn::optim::{AdamConfig, GradientsParams};
+use burn::prelude::*;
+use cb_core::blob::{Architecture, Heads};
+use rand::seq::SliceRandom;
+use rand::{SeedableRng, rngs::StdRng};
+
+use crate::error::TrainError;
+use crate::model::CbNet;
+use crate::obs_stats::ObsStats;
+use crate::train::{TrainConfig, training_device};
+
+/// Outputs of the target and predictor networks.
+pub const RND_OUTPUTS: u16 = 32;
+
+/// `trunk` with its heads replaced by one linear head of `RND_OUTPUTS`.
+pub fn rnd_architecture(trunk: &Architecture) -> Architecture {
+    Architecture {
+        heads: Heads {
+            latent: None,
+            policy_actions: None,
+            value_outputs: Some(RND_OUTPUTS),
+        },
+        ..trunk.clone()
+    }
+}
+
+/// A trained predictor with its fixed target.
+pub struct RndTrained {
+    /// The predictor (inference device).
+    pub predictor: CbNet,
+    /// The target (inference device).
+    pub target: CbNet,
+    /// Observation statistics of the training set.
+    pub stats: ObsStats,
+    /// Mean squared error per step.
+    pub log: Vec<f32>,
+}
+
+fn head(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+    let f = net.features(x);
+    net.value
+        .as_ref()
+        .map(|v| v.forward(f))
+        .ok_or(TrainError::Internal("RND network without an output head"))
+}
+
+/// Train an RND predictor on `images` (`n x len`, the trainer's [0, 1] scale)
+/// for `cfg.epochs` epochs; `cfg.beta` is ignored.
+pub fn train_rnd(
+    trunk: &Architecture,
+    images: &[f32],
+    cfg: &TrainConfig,
+) -> Result<RndTrained, TrainError> {
+    let arch = rnd_architecture(trunk);
+    let [c, h, w] = [arch.input.channels, arch.input.height, arch.input.width].map(usize::from);
+    let len = c * h * w;
+    if len == 0 || images.is_empty() || images.len() % len != 0 {
+        return Err(TrainError::Config(format!(
+            "{} pixels are not whole images of {len}",
+            images.len()
+        )));
+    }
+    if cfg.batch_size == 0 || cfg.epochs == 0 || !(cfg.lr.is_finite() && cfg.lr > 0.0) {
+        return Err(TrainError::Config(
+            "batch size, epochs and lr must be positive".into(),
+        ));
+    }
+    let device = training_device();
+    let mut predictor = CbNet::new_seeded(&arch, None, &device, cfg.seed ^ 0x52AD)?;
+    let target = CbNet::new_seeded(&arch, None, &device, cfg.seed ^ 0x7A46)?;
+    let mut optim = AdamConfig::new().init();
+    let mut stats = ObsStats::new(len);
+    stats.update(images);
+    let normalised = stats.normalise(images, cfg.clip);
+    let n = images.len() / len;
+    let mut rng = StdRng::seed_from_u64(cfg.seed);
+    let mut order: Vec<usize> = (0..n).collect();
+    let mut log = Vec::new();
+    for _ in 0..cfg.epochs {
+        order.shuffle(&mut rng);
+        for batch in order.chunks(cfg.batch_size) {
+            let mut x = Vec::with_capacity(batch.len() * len);
+            for &i in batch {
+                x.extend_from_slice(&normalised[i * len..(i + 1) * len]);
+            }
+            let xt = Tensor::<4>::from_data(TensorData::new(x, [batch.len(), c, h, w]), &device);
+            let goal = head(&target, xt.clone())?.detach();
+            let loss = (head(&predictor, xt)? - goal)
+                .powi_scalar(2)
+                .mean_dim(1)
+                .mean();
+            log.push(crate::train::scalar(loss.clone()));
+            let grads = GradientsParams::from_grads(loss.backward(), &predictor);
+            predictor = optim.step(cfg.lr, predictor, grads);
+        }
+    }
+    Ok(RndTrained {
+        predictor: predictor.valid(),
+        target: target.valid(),
+        stats,
+        log,
+    })
+}

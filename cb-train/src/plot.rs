@@ -1,0 +1,260 @@
+//! PNG figures (plotters, bitmap backend): line charts with one series per
+//! curve and labelled heat maps. Text uses DejaVu Sans, compiled in, so a
+//! figure looks the same on every machine and needs no system fonts.
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
+
+use crate::error::TrainError;
+
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSans.ttf");
+
+fn fonts() {
+    static ONCE: Once = Once::new();
+    ONCE.call_once(|| {
+        // The font is compiled in and known to parse; an error here would only
+        // leave text unrendered, which the PNG tests would catch.
+        let _ = register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+fn err(path: &Path, e: impl std::fmt::Display) -> TrainError {
+    TrainError::Data {
+        path: path.into(),
+        reason: format!("plot: {e}"),
+    }
+}
+
+/// One curve of a line chart.
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Points `(x, y)`.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// A line chart of `series` written to `path` as a PNG.
+pub fn line_chart(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<(), TrainError> {
+    fonts();
+    let pts = || series.iter().flat_map(|s| s.points.iter());
+    let finite = |v: f64| v.is_finite();
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for &(x, y) in pts() {
+        if finite(x) && finite(y) {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+    }
+    if x0 > x1 {
+        return Err(err(path, "no finite points"));
+    }
+    let pad = ((y1 - y0) * 0.08).max(1e-9);
+    let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(70)
+        .build_cartesian_2d(x0..x1.max(x0 + 1e-9), (y0 - pad)..(y1 + pad))
+        .map_err(|e| err(path, e))?;
+    chart
+        .configure_mesh()
+        .x_desc(x_label)
+        .y_desc(y_label)
+        .label_style(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    for (i, s) in series.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        let points: Vec<(f64, f64)> = s
+            .points
+            .iter()
+            .copied()
+            .filter(|&(x, y)| finite(x) && finite(y))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))
+            .map_err(|e| err(path, e))?
+            .label(s.label.clone())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+            });
+        chart
+            .draw_series(
+                points
+                    .into_iter()
+                    .map(|p| Circle::new(p, 3, color.filled())),
+            )
+            .map_err(|e| err(path, e))?;
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .draw()
+        .map_err(|e| err(path, e))?;
+    root.present().map_err(|e| err(path, e))
+}
+
+/// One heat map: `values[i][j]` at row label `rows[i]`, column label
+/// `cols[j]`.
+pub struct HeatMap {
+    /// Panel title.
+    pub title: String,
+    /// Row labels, top to bottom.
+    pub rows: Vec<String>,
+    /// Column labels, left to right.
+    pub cols: Vec<String>,
+    /// Cell values (any scale: each panel is coloured from its own minimum to
+    /// maximum, as novelty scales differ between models).
+    pub values: Vec<Vec<f64>>,
+}
+
+/// Heat-map panels side by side in one PNG, darker = higher value, with the
+/// value printed in each cell.
+pub fn heat_maps(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    panels: &[HeatMap],
+) -> Result<(), TrainError> {
+    fonts();
+    if panels.is_empty() {
+        return Err(err(path, "no panels"));
+    }
+    let w = 380 * panels.len() as u32;
+    let root = BitMapBackend::new(path, (w, 460)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(path, e))?;
+    let root = root
+        .titled(title, ("sans-serif", 22))
+        .map_err(|e| err(path, e))?;
+    let areas = root.split_evenly((1, panels.len()));
+    for (area, p) in areas.iter().zip(panels) {
+        let nr = p.rows.len();
+        let nc = p.cols.len();
+        if nr == 0 || nc == 0 || p.values.len() != nr || p.values.iter().any(|r| r.len() != nc) {
+            return Err(err(path, format!("panel {:?} is ragged", p.title)));
+        }
+        let (lo, hi) = p
+            .values
+            .iter()
+            .flatten()
+            .filter(|v| v.is_finite())
+            .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        let rows = p.rows.clone();
+        let cols = p.cols.clone();
+        let mut chart = ChartBuilder::on(area)
+            .caption(&p.title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0..nc, 0..nr)
+            .map_err(|e| err(path, e))?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .x_labels(nc)
+            .y_labels(nr)
+            .x_label_formatter(&|j| cols.get(*j).cloned().unwrap_or_default())
+            .y_label_formatter(&|i| {
+                rows.get(nr.saturating_sub(1 + *i))
+                    .cloned()
+                    .unwrap_or_default()
+            })
+            .label_style(("sans-serif", 13))
+            .draw()
+            .map_err(|e| err(path, e))?;
+        let mut cells = Vec::new();
+        let mut labels = Vec::new();
+        for (i, row) in p.values.iter().enumerate() {
+            let y = nr - 1 - i; // first row at the top
+            for (j, &v) in row.iter().enumerate() {
+                let t = if v.is_finite() { (v - lo) / span } else { 0.0 };
+                let shade = (255.0 * (1.0 - 0.85 * t)) as u8;
+                let color = RGBColor(shade, shade, 255);
+                cells.push(Rectangle::new([(j, y), (j + 1, y + 1)], color.filled()));
+                let text_color = if t > 0.6 { WHITE } else { BLACK };
+                labels.push(Text::new(
+                    format_value(v),
+                    (j, y + 1),
+                    ("sans-serif", 11).into_font().color(&text_color),
+                ));
+            }
+        }
+        chart.draw_series(cells).map_err(|e| err(path, e))?;
+        chart.draw_series(labels).map_err(|e| err(path, e))?;
+    }
+    root.present().map_err(|e| err(path, e))
+}
+
+fn format_value(v: f64) -> String {
+    let a = v.abs();
+    if !v.is_finite() {
+        "-".into()
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else if a >= 1.0 {
+        format!("{v:.1}")
+    } else {
+        format!("{v:.3}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn charts_are_written_as_png() {
+        let dir = tempfile::tempdir().unwrap();
+        let line = dir.path().join("line.png");
+        line_chart(
+            &line,
+            "test",
+            "x",
+            "y",
+            &[Series {
+                label: "a".into(),
+                points: vec![(0.1, 3.0), (0.5, 2.0), (0.9, f64::NAN)],
+            }],
+        )
+        .unwrap();
+        let heat = dir.path().join("heat.png");
+        heat_maps(
+            &heat,
+            "test",
+            "p_d",
+            "p_t",
+            &[HeatMap {
+                title: "m".into(),
+                rows: vec!["0.1".into(), "0.9".into()],
+                cols: vec!["0.1".into(), "0.9".into()],
+                values: vec![vec![1.0, 2.0], vec![3.0, 4.0]],
+            }],
+        )
+        .unwrap();
+        for p in [line, heat] {
+            let bytes = std::fs::read(&p).unwrap();
+            assert_eq!(&bytes[1..4], b"PNG");
+        }
+        let empty = dir.path().join("empty.png");
+        assert!(line_chart(&empty, "t", "x", "y", &[]).is_err());
+    }
+}
