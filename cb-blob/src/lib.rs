@@ -5,10 +5,14 @@
 //! back ([`OwnedBlob::from_bytes`]). The trainer's exporter, the integration
 //! tests, the benchmarks and the fuzz seeds all write blobs through it, so
 //! there is one writer. [`random`] builds seeded random models of a given
-//! architecture, including the paper's Atari-sized compressor.
+//! architecture, including the paper's Atari-sized compressor. [`quantise`]
+//! turns an f32 model into an int8 one by post-training quantisation with
+//! calibration observations.
 #![deny(missing_docs)]
 
 mod owned;
+pub mod quantise;
 pub mod random;
 
 pub use owned::{BlobError, OwnedBlob, OwnedTensor};
+pub use quantise::{QuantBlob, RawTensor};

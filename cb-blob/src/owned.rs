@@ -131,6 +131,7 @@ impl OwnedBlob {
             version: FORMAT_VERSION,
             architecture: self.architecture.clone(),
             preprocess: self.preprocess,
+            precision: blob::Precision::F32,
             tensors,
         };
         let mut buf = vec![0u8; blob::encoded_len(&blob)?];

@@ -31,6 +31,37 @@ pub enum TensorSlot {
     ValueWeight,
     /// The bias of the value head.
     ValueBias,
+    /// int8 only: per-channel requantisation multipliers of a layer or head.
+    Multiplier(Owner),
+    /// int8 only: per-channel requantisation shifts of a layer or head.
+    Shift(Owner),
+}
+
+/// What a requantisation tensor belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Owner {
+    /// Trunk layer `i`.
+    Layer(u8),
+    /// Posterior mean head.
+    Mu,
+    /// Sigma head.
+    Sigma,
+    /// Policy head.
+    Policy,
+    /// Value head.
+    Value,
+}
+
+impl fmt::Display for Owner {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Owner::Layer(i) => write!(f, "layers.{i}"),
+            Owner::Mu => f.write_str("compressor.mu"),
+            Owner::Sigma => f.write_str("compressor.sigma"),
+            Owner::Policy => f.write_str("policy"),
+            Owner::Value => f.write_str("value"),
+        }
+    }
 }
 
 impl fmt::Display for TensorSlot {
@@ -48,6 +79,8 @@ impl fmt::Display for TensorSlot {
             TensorSlot::PolicyBias => f.write_str("policy.bias"),
             TensorSlot::ValueWeight => f.write_str("value.weight"),
             TensorSlot::ValueBias => f.write_str("value.bias"),
+            TensorSlot::Multiplier(o) => write!(f, "{o}.multiplier"),
+            TensorSlot::Shift(o) => write!(f, "{o}.shift"),
         }
     }
 }
@@ -157,6 +190,21 @@ pub enum Error {
     /// Sizes overflow the address space of this target.
     SizeOverflow,
 
+    /// The blob holds a network of another precision than the loader runs
+    /// (an int8 blob given to [`crate::Model`], or an f32 one to
+    /// [`crate::quant::QuantModel`]).
+    WrongPrecision {
+        /// What the loader runs.
+        expected: &'static str,
+        /// What the blob holds.
+        found: &'static str,
+    },
+    /// An int8 blob's quantisation parameters are out of range.
+    InvalidQuantisation {
+        /// What is wrong.
+        reason: &'static str,
+    },
+
     // ---- running ----
     /// The observation has the wrong number of elements.
     InputLength {
@@ -204,7 +252,7 @@ impl fmt::Display for Error {
             Error::BadMagic { found } => write!(f, "not a model blob: magic is {found:02x?}"),
             Error::UnsupportedVersion { found, supported } => write!(
                 f,
-                "blob format version {found} is not supported (this build reads version {supported})"
+                "blob format version {found} is not supported (this build reads versions 1 to {supported})"
             ),
             Error::ChecksumMismatch { stored, computed } => write!(
                 f,
@@ -247,6 +295,11 @@ impl fmt::Display for Error {
                 write!(f, "input.std element {element} is not positive")
             }
             Error::SizeOverflow => f.write_str("model sizes overflow this target's address space"),
+            Error::WrongPrecision { expected, found } => write!(
+                f,
+                "blob holds an {found} network; this loader runs {expected} networks"
+            ),
+            Error::InvalidQuantisation { reason } => write!(f, "quantisation: {reason}"),
             Error::InputLength { expected, found } => {
                 write!(
                     f,

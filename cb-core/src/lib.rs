@@ -37,6 +37,7 @@ pub mod kernels;
 mod math;
 mod model;
 pub mod normalise;
+pub mod quant;
 
-pub use error::{Error, Result, TensorSlot};
-pub use model::{Model, Observation, Outputs, Posterior, SlotSpec, tensor_slots};
+pub use error::{Error, Owner, Result, TensorSlot};
+pub use model::{Model, Observation, Outputs, Posterior, SlotSpec, Stage, tensor_slots};

@@ -32,3 +32,9 @@ pub fn ln(x: f32) -> f32 {
 pub fn ln_1p(x: f32) -> f32 {
     libm::log1pf(x)
 }
+
+/// Round half away from zero (for quantisation; `f32::round` needs std).
+#[inline]
+pub fn round(x: f32) -> f32 {
+    libm::roundf(x)
+}

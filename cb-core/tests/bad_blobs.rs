@@ -63,12 +63,12 @@ fn wrong_magic() {
 #[test]
 fn wrong_version_is_reported_before_the_checksum() {
     let bytes = valid().to_bytes().unwrap();
-    let v2 = reencode(&bytes, |b| b.version = 2);
+    let v3 = reencode(&bytes, |b| b.version = 3);
     assert_eq!(
-        Model::from_bytes(&v2).unwrap_err(),
+        Model::from_bytes(&v3).unwrap_err(),
         Error::UnsupportedVersion {
-            found: 2,
-            supported: 1
+            found: 3,
+            supported: 2
         }
     );
     // Even with a stale checksum the version error wins: it is the more useful one.

@@ -127,7 +127,9 @@ impl CbNet {
         seed: u64,
     ) -> Result<Self, TrainError> {
         static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let _guard = LOCK
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
         device.seed(seed);
         let net = Self::new(arch, decoder_out, device)?;
         net.visit(&mut Materialise);

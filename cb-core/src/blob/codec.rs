@@ -1,7 +1,7 @@
 //! Turning bytes into a [`Blob`] and back, with the magic, version and checksum
 //! checks in the order that gives the most useful error.
 
-use super::{Blob, FORMAT_VERSION, MAGIC};
+use super::{Blob, BlobV1, FORMAT_VERSION, MAGIC, OLDEST_FORMAT_VERSION};
 use crate::crc32::crc32;
 use crate::error::{Error, Result};
 
@@ -34,7 +34,7 @@ pub fn decode(bytes: &[u8]) -> Result<Blob<'_>> {
         return Err(Error::BadMagic { found });
     }
     let (version, _) = postcard::take_from_bytes::<u16>(rest).map_err(Error::Decode)?;
-    if version != FORMAT_VERSION {
+    if !(OLDEST_FORMAT_VERSION..=FORMAT_VERSION).contains(&version) {
         return Err(Error::UnsupportedVersion {
             found: version,
             supported: FORMAT_VERSION,
@@ -58,7 +58,13 @@ pub fn decode(bytes: &[u8]) -> Result<Blob<'_>> {
     if stored != computed {
         return Err(Error::ChecksumMismatch { stored, computed });
     }
-    let (blob, unused) = postcard::take_from_bytes::<Blob<'_>>(payload).map_err(Error::Decode)?;
+    let (blob, unused) = if version == 1 {
+        let (v1, unused) =
+            postcard::take_from_bytes::<BlobV1<'_>>(payload).map_err(Error::Decode)?;
+        (Blob::from(v1), unused)
+    } else {
+        postcard::take_from_bytes::<Blob<'_>>(payload).map_err(Error::Decode)?
+    };
     if !unused.is_empty() {
         return Err(Error::TrailingBytes {
             count: unused.len(),

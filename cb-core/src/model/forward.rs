@@ -40,6 +40,24 @@ impl Layout {
     }
 }
 
+/// Where in the network a traced tensor comes from (see
+/// [`Model::infer_traced`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// The normalised, clipped input.
+    Input,
+    /// The output of architecture layer `i`.
+    Layer(usize),
+    /// The posterior mean.
+    Mu,
+    /// The sigma head before softplus.
+    SigmaPre,
+    /// The policy logits.
+    Policy,
+    /// The value outputs.
+    Value,
+}
+
 /// Something a model can take as one observation.
 ///
 /// Implemented for `[f32]` (observations on the trainer's scale, e.g. `[0, 1]`)
@@ -47,6 +65,14 @@ impl Layout {
 pub trait Observation: sealed::Sealed {
     /// Write the normalised network input into `out`.
     fn normalise_into(&self, n: &ObservationNormaliser<'_>, out: &mut [f32]) -> Result<()>;
+
+    /// Write the normalised, int8-quantised network input into `out`.
+    fn quantise_into(
+        &self,
+        n: &ObservationNormaliser<'_>,
+        q: crate::blob::QParams,
+        out: &mut [i8],
+    ) -> Result<()>;
 }
 
 mod sealed {
@@ -59,11 +85,29 @@ impl Observation for [f32] {
     fn normalise_into(&self, n: &ObservationNormaliser<'_>, out: &mut [f32]) -> Result<()> {
         n.normalise_f32(self, out)
     }
+
+    fn quantise_into(
+        &self,
+        n: &ObservationNormaliser<'_>,
+        q: crate::blob::QParams,
+        out: &mut [i8],
+    ) -> Result<()> {
+        n.quantise_f32(self, q, out)
+    }
 }
 
 impl Observation for [u8] {
     fn normalise_into(&self, n: &ObservationNormaliser<'_>, out: &mut [f32]) -> Result<()> {
         n.normalise_u8(self, out)
+    }
+
+    fn quantise_into(
+        &self,
+        n: &ObservationNormaliser<'_>,
+        q: crate::blob::QParams,
+        out: &mut [i8],
+    ) -> Result<()> {
+        n.quantise_u8(self, q, out)
     }
 }
 
@@ -130,6 +174,19 @@ impl Model<'_> {
         obs: &O,
         scratch: &'s mut [f32],
     ) -> Result<Outputs<'s>> {
+        self.infer_traced(obs, scratch, &mut |_, _| {})
+    }
+
+    /// [`Model::infer`], handing every intermediate tensor to `trace` as it is
+    /// computed: the normalised input, each layer's output, and each head's
+    /// raw output (the sigma head before softplus). Used to calibrate int8
+    /// quantisation on the exact f32 arithmetic of this crate.
+    pub fn infer_traced<'s, O: Observation + ?Sized>(
+        &self,
+        obs: &O,
+        scratch: &'s mut [f32],
+        trace: &mut dyn FnMut(Stage, &[f32]),
+    ) -> Result<Outputs<'s>> {
         let layout = self.check_scratch(scratch)?;
         let plan = &self.plan;
         let (mut cur, rest) = split(scratch, layout.act)?;
@@ -142,7 +199,8 @@ impl Model<'_> {
 
         obs.normalise_into(&self.normaliser(), cur)?;
         let mut len = plan.input_len;
-        for step in &plan.steps {
+        trace(Stage::Input, cur.get(..len).ok_or(Error::SizeOverflow)?);
+        for (index, step) in plan.steps.iter().enumerate() {
             match *step {
                 Step::Conv {
                     ref shape,
@@ -176,6 +234,10 @@ impl Model<'_> {
                 }
                 Step::Flatten => {}
             }
+            trace(
+                Stage::Layer(index),
+                cur.get(..len).ok_or(Error::SizeOverflow)?,
+            );
         }
         let features = cur.get(..plan.features).ok_or(Error::SizeOverflow)?;
 
@@ -183,6 +245,8 @@ impl Model<'_> {
             Some((mu_head, sigma_head)) => {
                 dense::forward(features, mu_head.weight, mu_head.bias, mu_buf)?;
                 dense::forward(features, sigma_head.weight, sigma_head.bias, sigma_buf)?;
+                trace(Stage::Mu, mu_buf);
+                trace(Stage::SigmaPre, sigma_buf);
                 let mut bonus = 0.0f32;
                 for (&m, s) in mu_buf.iter().zip(sigma_buf.iter_mut()) {
                     bonus += bonus::kl_term(m, *s);
@@ -200,7 +264,13 @@ impl Model<'_> {
             None => None,
         };
         let policy_logits = run_head(plan.policy, features, policy_buf)?;
+        if let Some(p) = policy_logits {
+            trace(Stage::Policy, p);
+        }
         let values = run_head(plan.value, features, value_buf)?;
+        if let Some(v) = values {
+            trace(Stage::Value, v);
+        }
         let finite = |o: Option<&[f32]>| o.is_none_or(|v| v.iter().all(|x| x.is_finite()));
         if !finite(policy_logits) || !finite(values) {
             return Err(Error::NonFiniteOutput);

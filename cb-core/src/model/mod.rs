@@ -3,7 +3,7 @@
 mod forward;
 mod plan;
 
-pub use forward::{Observation, Outputs, Posterior};
+pub use forward::{Observation, Outputs, Posterior, Stage};
 pub use plan::{SlotSpec, tensor_slots};
 
 use crate::blob::{self, Architecture, Blob, Preprocess};

@@ -201,6 +201,12 @@ fn dim(v: u16) -> usize {
 
 /// Validate `blob` and build its plan.
 pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<Plan<'a>> {
+    if blob.precision != crate::blob::Precision::F32 {
+        return Err(Error::WrongPrecision {
+            expected: "f32",
+            found: "int8",
+        });
+    }
     let pre = blob.preprocess;
     let positive = |x: f32| x.is_finite() && x > 0.0;
     if !positive(pre.pixel_scale) || !positive(pre.clip) {

@@ -1,6 +1,6 @@
 //! Per-pixel observation normalisation with the statistics frozen in a blob.
 
-use crate::blob::{F32Le, Preprocess};
+use crate::blob::{F32Le, Preprocess, QParams};
 use crate::error::{Error, Result};
 
 /// `clip((x - mean) / std, -clip, clip)` per element, with the trainer's
@@ -59,6 +59,40 @@ impl<'a> ObservationNormaliser<'a> {
         let scale = self.preprocess.pixel_scale;
         self.apply(pixels.iter().map(|&p| f32::from(p) * scale), out);
         Ok(())
+    }
+
+    /// Normalise and quantise to int8 with the network input's `q` (for int8
+    /// models): `clamp(round(x_norm / scale) + zero_point, -128, 127)`.
+    pub(crate) fn quantise_f32(&self, obs: &[f32], q: QParams, out: &mut [i8]) -> Result<()> {
+        self.check_len(obs.len(), out.len())?;
+        if let Some(element) = obs.iter().position(|x| !x.is_finite()) {
+            return Err(Error::NonFiniteInput { element });
+        }
+        self.quantise(obs.iter().copied(), q, out);
+        Ok(())
+    }
+
+    /// [`Self::quantise_f32`] for raw pixels.
+    pub(crate) fn quantise_u8(&self, pixels: &[u8], q: QParams, out: &mut [i8]) -> Result<()> {
+        self.check_len(pixels.len(), out.len())?;
+        let scale = self.preprocess.pixel_scale;
+        self.quantise(pixels.iter().map(|&p| f32::from(p) * scale), q, out);
+        Ok(())
+    }
+
+    fn quantise(&self, xs: impl Iterator<Item = f32>, q: QParams, out: &mut [i8]) {
+        let clip = self.preprocess.clip;
+        let inv = 1.0 / q.scale;
+        let zp = q.zero_point as f32;
+        for (((o, x), m), s) in out
+            .iter_mut()
+            .zip(xs)
+            .zip(self.mean.iter())
+            .zip(self.std.iter())
+        {
+            let n = ((x - m) / s).clamp(-clip, clip);
+            *o = crate::math::round(n * inv + zp).clamp(-128.0, 127.0) as i8;
+        }
     }
 
     fn check_len(&self, input: usize, out: usize) -> Result<()> {

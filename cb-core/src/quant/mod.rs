@@ -1,0 +1,324 @@
+//! int8 inference with TensorFlow Lite Micro's arithmetic, and the novelty
+//! bonus from it two ways.
+//!
+//! [`QuantModel`] runs an int8 blob (see [`crate::blob`] for its tensors):
+//! int8 weights read in place from the blob bytes, int8 activations, int32
+//! bias and accumulators, and per-channel requantisation with
+//! [`fixed::multiply_by_quantized_multiplier`], bit for bit as TFLM does it.
+//! No float is used between the quantised input and the int8 head outputs.
+//!
+//! The observation is normalised with the blob's f32 statistics and quantised
+//! once per pixel (`infer`), or supplied already quantised
+//! ([`QuantModel::infer_quantised`]) by a pipeline that has no FPU.
+//!
+//! The bonus, from the int8 `mu` and sigma pre-activation:
+//! - [`QuantModel::bonus_f32`]: dequantise both and evaluate Eq. (7) in f32
+//!   with [`crate::bonus::kl_term`];
+//! - [`QuantModel::bonus_fixed`]: integer-only, Q16.16 in and out
+//!   ([`fixed_math`]), for cores without an FPU.
+
+pub mod fixed;
+pub mod fixed_math;
+mod kernels;
+mod plan;
+
+use crate::blob::{self, Architecture, Blob, Preprocess, QParams};
+use crate::bonus;
+use crate::error::{Error, Result};
+use crate::model::Observation;
+use crate::normalise::ObservationNormaliser;
+use fixed_math::{Q16, ToQ16};
+use plan::{QHead, QPlan, QStep};
+
+/// One int8 output tensor with its quantisation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QTensor<'s> {
+    /// The int8 values.
+    pub q: &'s [i8],
+    /// Their scale and zero point.
+    pub params: QParams,
+}
+
+impl QTensor<'_> {
+    /// Real value of element `i`, if it exists.
+    pub fn dequantise(&self, i: usize) -> Option<f32> {
+        self.q.get(i).map(|&q| self.params.dequantise(q))
+    }
+}
+
+/// Everything an int8 forward pass computes; heads the model lacks are `None`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuantOutputs<'s> {
+    /// Posterior mean.
+    pub mu: Option<QTensor<'s>>,
+    /// Sigma pre-activation (sigma = softplus of it).
+    pub sigma_pre: Option<QTensor<'s>>,
+    /// Policy logits.
+    pub policy_logits: Option<QTensor<'s>>,
+    /// Value outputs.
+    pub values: Option<QTensor<'s>>,
+}
+
+/// A validated int8 model borrowed from blob bytes.
+#[derive(Debug, Clone)]
+pub struct QuantModel<'a> {
+    architecture: Architecture,
+    preprocess: Preprocess,
+    plan: QPlan<'a>,
+    to_q16: Option<(ToQ16, ToQ16)>,
+}
+
+#[derive(Clone, Copy)]
+struct Layout {
+    act: usize,
+    col: usize,
+    latent: usize,
+    actions: usize,
+    values: usize,
+    total: usize,
+}
+
+fn split(buf: &mut [i8], at: usize) -> Result<(&mut [i8], &mut [i8])> {
+    let found = buf.len();
+    buf.split_at_mut_checked(at)
+        .ok_or(Error::ScratchTooSmall { needed: at, found })
+}
+
+impl<'a> QuantModel<'a> {
+    /// Decode and validate an int8 blob: as [`crate::Model::from_bytes`], plus
+    /// element types, requantisation ranges and activation quantisation.
+    /// [`Error::WrongPrecision`] for an f32 blob. Never panics, never
+    /// allocates.
+    pub fn from_bytes(bytes: &'a [u8]) -> Result<Self> {
+        Self::from_blob(blob::decode(bytes)?)
+    }
+
+    /// Validate an already decoded blob (see [`QuantModel::from_bytes`]).
+    pub fn from_blob(blob: Blob<'a>) -> Result<Self> {
+        let plan = plan::plan(&blob)?;
+        let to_q16 = match (plan.mu, plan.sigma) {
+            (Some(mu), Some(sigma)) => Some((ToQ16::new(mu.out)?, ToQ16::new(sigma.out)?)),
+            _ => None,
+        };
+        Ok(Self {
+            architecture: blob.architecture,
+            preprocess: blob.preprocess,
+            plan,
+            to_q16,
+        })
+    }
+
+    /// The network's architecture.
+    pub fn architecture(&self) -> &Architecture {
+        &self.architecture
+    }
+
+    /// The observation normaliser frozen in the blob.
+    pub fn normaliser(&self) -> ObservationNormaliser<'a> {
+        ObservationNormaliser::new(self.plan.mean, self.plan.std, self.preprocess)
+    }
+
+    /// Quantisation of the network input.
+    pub fn input_params(&self) -> QParams {
+        self.plan.input
+    }
+
+    /// Elements of one observation.
+    pub fn input_len(&self) -> usize {
+        self.plan.input_len
+    }
+
+    /// Trainable parameters (weights and biases).
+    pub fn params(&self) -> usize {
+        self.plan.params
+    }
+
+    /// Multiply-accumulates of one forward pass.
+    pub fn macs(&self) -> usize {
+        self.plan.macs
+    }
+
+    fn layout(&self) -> Layout {
+        let p = &self.plan;
+        let latent = p.mu.map_or(0, |h| h.outputs);
+        let actions = p.policy.map_or(0, |h| h.outputs);
+        let values = p.value.map_or(0, |h| h.outputs);
+        let total = [
+            p.max_activation,
+            p.max_activation,
+            p.max_col,
+            latent,
+            latent,
+            actions,
+            values,
+        ]
+        .iter()
+        .try_fold(0usize, |a, &n| a.checked_add(n))
+        .unwrap_or(usize::MAX);
+        Layout {
+            act: p.max_activation,
+            col: p.max_col,
+            latent,
+            actions,
+            values,
+            total,
+        }
+    }
+
+    /// Bytes of int8 scratch one forward pass needs (activations, one gathered
+    /// patch, head outputs): about a quarter of the f32 model's scratch.
+    pub fn scratch_len(&self) -> usize {
+        self.layout().total
+    }
+
+    /// Run the network on one observation (normalised and quantised first).
+    pub fn infer<'s, O: Observation + ?Sized>(
+        &self,
+        obs: &O,
+        scratch: &'s mut [i8],
+    ) -> Result<QuantOutputs<'s>> {
+        let layout = self.layout();
+        if scratch.len() < layout.total {
+            return Err(Error::ScratchTooSmall {
+                needed: layout.total,
+                found: scratch.len(),
+            });
+        }
+        let (cur, _) = split(scratch, layout.act)?;
+        obs.quantise_into(&self.normaliser(), self.plan.input, cur)?;
+        self.run(scratch, layout)
+    }
+
+    /// Run the network on an input already normalised and quantised with
+    /// [`QuantModel::input_params`] (no float at all).
+    pub fn infer_quantised<'s>(
+        &self,
+        input: &[i8],
+        scratch: &'s mut [i8],
+    ) -> Result<QuantOutputs<'s>> {
+        let layout = self.layout();
+        if input.len() != self.plan.input_len {
+            return Err(Error::InputLength {
+                expected: self.plan.input_len,
+                found: input.len(),
+            });
+        }
+        if scratch.len() < layout.total {
+            return Err(Error::ScratchTooSmall {
+                needed: layout.total,
+                found: scratch.len(),
+            });
+        }
+        scratch
+            .get_mut(..input.len())
+            .ok_or(Error::SizeOverflow)?
+            .copy_from_slice(input);
+        self.run(scratch, layout)
+    }
+
+    fn run<'s>(&self, scratch: &'s mut [i8], layout: Layout) -> Result<QuantOutputs<'s>> {
+        let (mut cur, rest) = split(scratch, layout.act)?;
+        let (mut next, rest) = split(rest, layout.act)?;
+        let (col, rest) = split(rest, layout.col)?;
+        let (mu_buf, rest) = split(rest, layout.latent)?;
+        let (sigma_buf, rest) = split(rest, layout.latent)?;
+        let (policy_buf, rest) = split(rest, layout.actions)?;
+        let (value_buf, _) = split(rest, layout.values)?;
+        let mut len = self.plan.input_len;
+        for step in &self.plan.steps {
+            match step {
+                QStep::Conv { shape, lin } => {
+                    let [oh, ow] = shape.out_hw().ok_or(Error::SizeOverflow)?;
+                    let out_len = shape.out_c * oh * ow;
+                    let input = cur.get(..len).ok_or(Error::SizeOverflow)?;
+                    let out = next.get_mut(..out_len).ok_or(Error::SizeOverflow)?;
+                    kernels::conv2d(shape, lin, input, col, out)?;
+                    core::mem::swap(&mut cur, &mut next);
+                    len = out_len;
+                }
+                QStep::Dense {
+                    inputs,
+                    outputs,
+                    lin,
+                } => {
+                    let input = cur.get(..*inputs).ok_or(Error::SizeOverflow)?;
+                    let out = next.get_mut(..*outputs).ok_or(Error::SizeOverflow)?;
+                    kernels::dense(lin, input, *outputs, out)?;
+                    core::mem::swap(&mut cur, &mut next);
+                    len = *outputs;
+                }
+                QStep::Relu { len: n, zp } => {
+                    kernels::relu(cur.get_mut(..*n).ok_or(Error::SizeOverflow)?, *zp);
+                }
+                QStep::Leaky {
+                    len: n,
+                    in_zp,
+                    out_zp,
+                    identity,
+                    alpha,
+                } => kernels::leaky_relu(
+                    cur.get_mut(..*n).ok_or(Error::SizeOverflow)?,
+                    *in_zp,
+                    *out_zp,
+                    *identity,
+                    *alpha,
+                ),
+                QStep::Nothing => {}
+            }
+        }
+        let features = cur.get(..self.plan.features).ok_or(Error::SizeOverflow)?;
+        let head = |h: Option<QHead<'_>>, buf: &'s mut [i8]| -> Result<Option<QTensor<'s>>> {
+            match h {
+                Some(h) => {
+                    kernels::dense(&h.lin, features, h.outputs, buf)?;
+                    Ok(Some(QTensor {
+                        q: buf,
+                        params: h.out,
+                    }))
+                }
+                None => Ok(None),
+            }
+        };
+        Ok(QuantOutputs {
+            mu: head(self.plan.mu, mu_buf)?,
+            sigma_pre: head(self.plan.sigma, sigma_buf)?,
+            policy_logits: head(self.plan.policy, policy_buf)?,
+            values: head(self.plan.value, value_buf)?,
+        })
+    }
+
+    /// The bonus from the int8 network, Eq. (7) evaluated in f32 on the
+    /// dequantised `mu` and sigma pre-activation.
+    pub fn bonus_f32<O: Observation + ?Sized>(&self, obs: &O, scratch: &mut [i8]) -> Result<f32> {
+        let out = self.infer(obs, scratch)?;
+        let (mu, pre) = out.mu.zip(out.sigma_pre).ok_or(Error::NoCompressorHead)?;
+        let mut total = 0.0f32;
+        for (&m, &a) in mu.q.iter().zip(pre.q) {
+            total += bonus::kl_term(mu.params.dequantise(m), pre.params.dequantise(a));
+        }
+        if total.is_finite() {
+            Ok(total)
+        } else {
+            Err(Error::NonFiniteOutput)
+        }
+    }
+
+    /// The bonus from the int8 network in fixed point (Q16.16 nats), with no
+    /// float from the quantised input on.
+    pub fn bonus_fixed<O: Observation + ?Sized>(&self, obs: &O, scratch: &mut [i8]) -> Result<Q16> {
+        let out = self.infer(obs, scratch)?;
+        self.fixed_from(out)
+    }
+
+    /// [`QuantModel::bonus_fixed`] on an already quantised input.
+    pub fn bonus_fixed_quantised(&self, input: &[i8], scratch: &mut [i8]) -> Result<Q16> {
+        let out = self.infer_quantised(input, scratch)?;
+        self.fixed_from(out)
+    }
+
+    fn fixed_from(&self, out: QuantOutputs<'_>) -> Result<Q16> {
+        let (mu, pre) = out.mu.zip(out.sigma_pre).ok_or(Error::NoCompressorHead)?;
+        let (mq, pq) = self.to_q16.ok_or(Error::NoCompressorHead)?;
+        fixed_math::kl_bonus(mu.q, mq, pre.q, pq)
+    }
+}
