@@ -1,6 +1,7 @@
 //! Writes seed blobs for the fuzz targets: `cargo run -p cb-blob --example
 //! fuzz_seeds -- DIR` writes `DIR/blob_bytes/*` (whole blobs) and
-//! `DIR/blob_payload/*` (the same blobs without their 4-byte checksum).
+//! `DIR/blob_payload/*` (the same blobs without their 4-byte checksum), each
+//! architecture as an f32 and as an int8 blob.
 
 use cb_blob::random::{random_blob, tiny_compressor};
 use cb_core::blob::{Activation, Layer};
@@ -26,8 +27,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for sub in ["blob_bytes", "blob_payload"] {
         fs::create_dir_all(dir.join(sub))?;
     }
+    let n = archs.len();
     for (i, arch) in archs.into_iter().enumerate() {
-        let bytes = random_blob(arch, i as u64)?.to_bytes()?;
+        let blob = random_blob(arch, i as u64)?;
+        // Each architecture as an f32 blob and as an int8 one.
+        let len = usize::from(blob.architecture.input.height)
+            * usize::from(blob.architecture.input.width)
+            * usize::from(blob.architecture.input.channels);
+        let calib: Vec<f32> = (0..8)
+            .flat_map(|s| cb_blob::random::random_observation(len, s))
+            .collect();
+        let int8 = cb_blob::quantise::quantise(&blob, &calib)?.to_bytes()?;
+        fs::write(dir.join("blob_bytes").join(format!("seed{}", i + n)), &int8)?;
+        fs::write(
+            dir.join("blob_payload").join(format!("seed{}", i + n)),
+            &int8[..int8.len() - 4],
+        )?;
+        let bytes = blob.to_bytes()?;
         fs::write(dir.join("blob_bytes").join(format!("seed{i}")), &bytes)?;
         fs::write(
             dir.join("blob_payload").join(format!("seed{i}")),

@@ -138,7 +138,7 @@ impl Ranges {
     /// scale) and record the ranges.
     pub fn calibrate(model: &cb_core::Model<'_>, observations: &[f32]) -> Result<Self, BlobError> {
         let len = model.input_len();
-        if len == 0 || observations.is_empty() || observations.len() % len != 0 {
+        if len == 0 || observations.is_empty() || !observations.len().is_multiple_of(len) {
             return Err(err(
                 "calibration data is not a whole number of observations",
             ));

@@ -39,6 +39,14 @@ fn main() {
     let pixels: Vec<u8> = obs.iter().map(|&x| (x * 255.0) as u8).collect();
     let bad = bytes[..bytes.len() / 2].to_vec();
     let mut scratch = vec![0.0f32; 1 << 20];
+    let calib: Vec<f32> = (0..16)
+        .flat_map(|i| random_observation(42 * 42, 10 + i))
+        .collect();
+    let int8 = cb_blob::quantise::quantise(&random_blob(small_compressor(), 1).unwrap(), &calib)
+        .unwrap()
+        .to_bytes()
+        .unwrap();
+    let mut qscratch = vec![0i8; 1 << 20];
 
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     let model = cb_core::Model::from_bytes(&bytes).unwrap();
@@ -50,9 +58,14 @@ fn main() {
     let mut rn = RewardNormaliser::<1>::new(0.99).unwrap();
     rn.observe(&[b1]).unwrap();
     let r = rn.normalise(b2);
+    let qmodel = cb_core::quant::QuantModel::from_bytes(&int8).unwrap();
+    let qscratch = &mut qscratch[..qmodel.scratch_len()];
+    let q1 = qmodel.bonus_f32(&obs[..], qscratch).unwrap();
+    let q2 = qmodel.bonus_fixed(&pixels[..], qscratch).unwrap();
     let after = ALLOCATIONS.load(Ordering::SeqCst);
 
     assert!(failed && b1.is_finite() && b2.is_finite() && r.is_finite());
+    assert!(q1.is_finite() && q2.to_f32().is_finite());
     assert_eq!(
         after - before,
         0,
@@ -63,6 +76,6 @@ fn main() {
     let v = std::hint::black_box(vec![1u8; 16]);
     assert!(ALLOCATIONS.load(Ordering::SeqCst) > after && v.len() == 16);
     println!(
-        "no_alloc: load + 2 forward passes + a rejected blob + reward normaliser: 0 allocations"
+        "no_alloc: load + 2 forward passes + a rejected blob + reward normaliser + int8 load and both int8 bonuses: 0 allocations"
     );
 }

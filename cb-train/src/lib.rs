@@ -17,6 +17,7 @@ pub mod novelty;
 pub mod novelty_demo;
 pub mod obs_stats;
 pub mod plot;
+pub mod quant_export;
 pub mod train;
 
 pub use error::TrainError;

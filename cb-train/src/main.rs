@@ -55,7 +55,9 @@ enum Command {
         #[arg(long)]
         resume: Option<PathBuf>,
     },
-    /// Export a checkpoint's network as a cb-core blob (f32).
+    /// Export a checkpoint's network as a cb-core blob, f32 or int8
+    /// (post-training quantisation calibrated on training images, with an
+    /// accuracy report on held-out images written beside the blob).
     Export {
         /// Checkpoint folder (as written by training).
         #[arg(long)]
@@ -63,6 +65,19 @@ enum Command {
         /// Blob file to write.
         #[arg(long)]
         out: PathBuf,
+        /// f32 or int8.
+        #[arg(long, value_enum, default_value = "f32")]
+        precision: Precision,
+        /// int8: IDX folder whose training images calibrate the activation
+        /// ranges and whose test images are held out for the report.
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// int8: calibration images (first N of the training split).
+        #[arg(long, default_value_t = 1000)]
+        calibration_count: usize,
+        /// int8: held-out images scored (first N of the test split).
+        #[arg(long, default_value_t = 10000)]
+        heldout_count: usize,
     },
     /// Benchmark one forward pass at batch 1 in burn and in cb-core, in one run,
     /// for the paper's Atari-sized compressor and the small 42x42 one.
@@ -104,6 +119,14 @@ enum DataCommand {
         #[arg(long)]
         dir: PathBuf,
     },
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
+enum Precision {
+    /// 32-bit float weights and arithmetic.
+    F32,
+    /// int8 weights and activations, TFLM arithmetic.
+    Int8,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
@@ -219,6 +242,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Export {
             checkpoint: dir,
             out,
+            precision,
+            calibration,
+            calibration_count,
+            heldout_count,
         } => {
             let device = Device::flex();
             let (net, _, meta) =
@@ -231,7 +258,42 @@ fn run(cli: Cli) -> Result<()> {
                     clip: meta.clip,
                 },
             )?;
-            let bytes = blob.to_bytes()?;
+            let bytes = match precision {
+                Precision::F32 => blob.to_bytes()?,
+                Precision::Int8 => {
+                    let data = calibration.context(
+                        "--precision int8 needs --calibration <IDX folder> (e.g. ../shared/data/mnist)",
+                    )?;
+                    let (bytes, r) = cb_train::quant_export::quantise_and_report(
+                        &blob,
+                        &data,
+                        calibration_count,
+                        heldout_count,
+                    )?;
+                    println!(
+                        "int8: {} B vs f32 {} B ({:.1}%), {} parameters",
+                        r.int8_bytes,
+                        r.f32_bytes,
+                        100.0 * r.size_ratio,
+                        r.params
+                    );
+                    println!(
+                        "bonus on {} held-out images (mean f32 {:.3} nats): int8 max |err| {:.4}, mean |err| {:.4}, Spearman {:.5}; integer-only Spearman {:.5}, max rel. diff to dequantised {:.2e}",
+                        r.heldout_images,
+                        r.mean_bonus_f32,
+                        r.max_abs_error,
+                        r.mean_abs_error,
+                        r.spearman,
+                        r.spearman_fixed,
+                        r.fixed_max_rel_error
+                    );
+                    let report = out.with_extension("report.json");
+                    std::fs::write(&report, serde_json::to_string_pretty(&r)?)
+                        .with_context(|| format!("writing {}", report.display()))?;
+                    println!("report: {}", report.display());
+                    bytes
+                }
+            };
             std::fs::write(&out, &bytes).with_context(|| format!("writing {}", out.display()))?;
             println!("wrote {} ({} bytes)", out.display(), bytes.len());
         }
@@ -285,13 +347,31 @@ fn run(cli: Cli) -> Result<()> {
         Command::Inspect { blob } => {
             let bytes =
                 std::fs::read(&blob).with_context(|| format!("reading {}", blob.display()))?;
-            let model = cb_core::Model::from_bytes(&bytes)
-                .with_context(|| format!("{} does not load in cb-core", blob.display()))?;
-            let a = model.architecture();
+            let decoded = cb_core::blob::decode(&bytes)
+                .with_context(|| format!("{} is not a readable blob", blob.display()))?;
+            let (precision, params, macs, scratch) = match decoded.precision {
+                cb_core::blob::Precision::F32 => {
+                    let m = cb_core::Model::from_bytes(&bytes)
+                        .with_context(|| format!("{} does not load in cb-core", blob.display()))?;
+                    let s = format!("{} f32 ({} bytes)", m.scratch_len(), 4 * m.scratch_len());
+                    ("f32", m.params(), m.macs(), s)
+                }
+                cb_core::blob::Precision::Int8(_) => {
+                    let m = cb_core::quant::QuantModel::from_bytes(&bytes)
+                        .with_context(|| format!("{} does not load in cb-core", blob.display()))?;
+                    (
+                        "int8",
+                        m.params(),
+                        m.macs(),
+                        format!("{} bytes (int8)", m.scratch_len()),
+                    )
+                }
+            };
+            let a = &decoded.architecture;
             println!(
-                "{}: loads in cb-core (format version {})",
+                "{}: loads in cb-core (format version {}, {precision})",
                 blob.display(),
-                cb_core::blob::FORMAT_VERSION
+                decoded.version
             );
             println!(
                 "input: {} x {} x {}",
@@ -302,13 +382,9 @@ fn run(cli: Cli) -> Result<()> {
             }
             println!("heads: {:?}", a.heads);
             println!("bytes: {}", bytes.len());
-            println!("parameters: {}", model.params());
-            println!("MACs per forward pass: {}", model.macs());
-            println!(
-                "scratch: {} f32 ({} bytes)",
-                model.scratch_len(),
-                model.scratch_len() * 4
-            );
+            println!("parameters: {params}");
+            println!("MACs per forward pass: {macs}");
+            println!("scratch: {scratch}");
         }
         Command::Novelty(args) => novelty(args)?,
         Command::Data {

@@ -158,13 +158,21 @@ pub fn heat_maps(
         let span = if hi > lo { hi - lo } else { 1.0 };
         let rows = p.rows.clone();
         let cols = p.cols.clone();
+        // Segmented axes put each label at the centre of its cell.
         let mut chart = ChartBuilder::on(area)
             .caption(&p.title, ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(0..nc, 0..nr)
+            .build_cartesian_2d((0..nc - 1).into_segmented(), (0..nr - 1).into_segmented())
             .map_err(|e| err(path, e))?;
+        let label = |names: &[String], v: &SegmentValue<usize>, flip: bool| match v {
+            SegmentValue::CenterOf(i) => {
+                let i = if flip { nr.saturating_sub(1 + *i) } else { *i };
+                names.get(i).cloned().unwrap_or_default()
+            }
+            _ => String::new(),
+        };
         chart
             .configure_mesh()
             .disable_mesh()
@@ -172,12 +180,8 @@ pub fn heat_maps(
             .y_desc(y_label)
             .x_labels(nc)
             .y_labels(nr)
-            .x_label_formatter(&|j| cols.get(*j).cloned().unwrap_or_default())
-            .y_label_formatter(&|i| {
-                rows.get(nr.saturating_sub(1 + *i))
-                    .cloned()
-                    .unwrap_or_default()
-            })
+            .x_label_formatter(&|v| label(&cols, v, false))
+            .y_label_formatter(&|v| label(&rows, v, true))
             .label_style(("sans-serif", 13))
             .draw()
             .map_err(|e| err(path, e))?;
@@ -189,11 +193,17 @@ pub fn heat_maps(
                 let t = if v.is_finite() { (v - lo) / span } else { 0.0 };
                 let shade = (255.0 * (1.0 - 0.85 * t)) as u8;
                 let color = RGBColor(shade, shade, 255);
-                cells.push(Rectangle::new([(j, y), (j + 1, y + 1)], color.filled()));
+                cells.push(Rectangle::new(
+                    [
+                        (SegmentValue::Exact(j), SegmentValue::Exact(y)),
+                        (SegmentValue::Exact(j + 1), SegmentValue::Exact(y + 1)),
+                    ],
+                    color.filled(),
+                ));
                 let text_color = if t > 0.6 { WHITE } else { BLACK };
                 labels.push(Text::new(
                     format_value(v),
-                    (j, y + 1),
+                    (SegmentValue::CenterOf(j), SegmentValue::CenterOf(y)),
                     ("sans-serif", 11).into_font().color(&text_color),
                 ));
             }
@@ -212,8 +222,10 @@ fn format_value(v: f64) -> String {
         format!("{v:.0}")
     } else if a >= 1.0 {
         format!("{v:.1}")
-    } else {
+    } else if a >= 0.01 || a == 0.0 {
         format!("{v:.3}")
+    } else {
+        format!("{v:.2e}")
     }
 }
 

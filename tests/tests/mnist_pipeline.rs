@@ -83,4 +83,19 @@ fn rare_digit_scores_higher_and_the_checkpoint_reexports_identically() {
         .unwrap();
     let written = std::fs::read(out.path().join("compressor.cbnb")).unwrap();
     assert_eq!(again, written);
+
+    // int8: calibrated on 500 training images, scored on 2,000 held-out test
+    // images; the targets are a rank correlation >= 0.99, the
+    // integer-only bonus within 1% of the dequantised one, and at most 30% of
+    // the f32 blob's size.
+    let f32_blob = cb_train::export::to_blob(&net, &meta.obs_stats, pre).unwrap();
+    let (int8, report) =
+        cb_train::quant_export::quantise_and_report(&f32_blob, &cfg.data_dir, 500, 2000).unwrap();
+    println!("int8 report: {report:?}");
+    assert!(report.spearman >= 0.99, "{report:?}");
+    assert!(report.spearman_fixed >= 0.99, "{report:?}");
+    assert!(report.fixed_max_rel_error < 0.01, "{report:?}");
+    assert!(report.size_ratio <= 0.30, "{report:?}");
+    assert_eq!(report.int8_bytes, int8.len());
+    cb_core::quant::QuantModel::from_bytes(&int8).unwrap();
 }

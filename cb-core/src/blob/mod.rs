@@ -20,9 +20,9 @@
 //! This is exactly what `postcard::to_slice_crc32` writes with
 //! `crc::CRC_32_ISO_HDLC`, so any postcard implementation can read it.
 //!
-//! Each [`TensorRef`] is its name (varint length + UTF-8), its shape (varint rank
-//! + varint dimensions) and its data (varint byte length + the elements,
-//! little-endian).
+//! Each [`TensorRef`] is its name (varint length, then UTF-8), its shape (varint
+//! rank, then varint dimensions) and its data (varint byte length, then the
+//! elements, little-endian).
 //!
 //! Version 1 is the same without the `precision` field (always f32). It still
 //! loads: [`decode`] reads it as an f32 blob.

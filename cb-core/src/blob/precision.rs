@@ -14,6 +14,10 @@ use serde::{Deserialize, Serialize};
 use super::MAX_LAYERS;
 
 /// Precision of the network's weights and arithmetic.
+///
+/// The int8 variant is large (a fixed-capacity spec per layer) because the
+/// crate cannot box without `alloc`; a blob holds one, so the size is moot.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Precision {
     /// f32 weights and arithmetic.

@@ -143,8 +143,7 @@ impl<'a> Reader<'_, 'a> {
         owner: Owner,
         w_shape: &[usize],
         outputs: usize,
-        in_zp: i32,
-        out_zp: i32,
+        [in_zp, out_zp]: [i32; 2],
     ) -> Result<QLinear<'a>> {
         let weight = self.next(w, w_shape, 1)?;
         if weight.iter().any(|&b| b as i8 == i8::MIN) {
@@ -288,8 +287,7 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
                     Owner::Layer(index),
                     &[shape.out_c, c, shape.kernel[0], shape.kernel[1]],
                     shape.out_c,
-                    cur.zero_point,
-                    out.zero_point,
+                    [cur.zero_point, out.zero_point],
                 )?;
                 if lq.act != ActQuant::None {
                     return Err(Error::InvalidQuantisation {
@@ -311,8 +309,7 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
                     Owner::Layer(index),
                     &[inputs, outputs],
                     outputs,
-                    cur.zero_point,
-                    out.zero_point,
+                    [cur.zero_point, out.zero_point],
                 )?;
                 if lq.act != ActQuant::None {
                     return Err(Error::InvalidQuantisation {
@@ -384,8 +381,7 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
                     owner,
                     &[features, outputs],
                     outputs,
-                    cur.zero_point,
-                    q.zero_point,
+                    [cur.zero_point, q.zero_point],
                 )?;
                 params = add(params, add(features * outputs, outputs)?)?;
                 macs = add(macs, features * outputs)?;

@@ -178,7 +178,9 @@ impl NoveltyConfig {
                 "seeds, epochs and batch size must be non-empty/positive".into(),
             ));
         }
-        if !(self.lr.is_finite() && self.lr > 0.0) || !(self.beta.is_finite() && self.beta >= 0.0) {
+        let lr_ok = self.lr.is_finite() && self.lr > 0.0;
+        let beta_ok = self.beta.is_finite() && self.beta >= 0.0;
+        if !lr_ok || !beta_ok {
             return Err(TrainError::Config("lr must be > 0 and beta >= 0".into()));
         }
         if !(self.clip.is_finite() && self.clip > 0.0) {
@@ -574,6 +576,41 @@ fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
     std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
 }
 
+/// Append one line per computing invocation to `runs.csv` (cells computed,
+/// wall seconds, worker threads), so the wall time of a run that was stopped
+/// and resumed, or re-reported, is not lost.
+fn log_invocation(out: &Path, cells: usize, seconds: f64, jobs: usize) -> Result<(), TrainError> {
+    use std::io::Write;
+    let path = out.join("runs.csv");
+    let new = !path.exists();
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .map_err(|e| TrainError::io(&path, e))?;
+    if new {
+        writeln!(f, "cells,wall_seconds,jobs").map_err(|e| TrainError::io(&path, e))?;
+    }
+    writeln!(f, "{cells},{seconds:.1},{jobs}").map_err(|e| TrainError::io(&path, e))
+}
+
+/// Sum of `runs.csv`: (cells, wall seconds) over all computing invocations.
+pub fn logged_runs(out: &Path) -> (usize, f64) {
+    let Ok(text) = std::fs::read_to_string(out.join("runs.csv")) else {
+        return (0, 0.0);
+    };
+    text.lines()
+        .skip(1)
+        .filter_map(|l| {
+            let mut it = l.split(',');
+            Some((
+                it.next()?.parse::<usize>().ok()?,
+                it.next()?.parse::<f64>().ok()?,
+            ))
+        })
+        .fold((0, 0.0), |(c, s), (a, b)| (c + a, s + b))
+}
+
 fn read_cell(path: &Path) -> Option<CellResult> {
     let text = std::fs::read_to_string(path).ok()?;
     serde_json::from_str(&text).ok()
@@ -675,6 +712,9 @@ pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<report::Summary, Tr
         return Err(e);
     }
     let run_seconds = t0.elapsed().as_secs_f64();
+    if !pending.is_empty() {
+        log_invocation(&opts.out, pending.len(), run_seconds, opts.jobs)?;
+    }
     let results: BTreeMap<String, CellResult> = units
         .iter()
         .filter_map(|u| read_cell(&cells.join(format!("{}.json", u.key()))).map(|r| (u.key(), r)))

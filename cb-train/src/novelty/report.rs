@@ -56,6 +56,8 @@ pub struct Summary {
     pub run_seconds: f64,
     /// Sum of the per-unit wall times of all finished units, seconds.
     pub compute_seconds: f64,
+    /// Wall time of all computing invocations logged in `runs.csv`, seconds.
+    pub logged_wall_seconds: f64,
     /// Fig. 3 curves.
     pub fig3: Vec<Fig3Curve>,
     /// Table 1.
@@ -351,6 +353,7 @@ pub fn write_all(
         cells_run_now,
         run_seconds,
         compute_seconds: results.values().map(|r| r.seconds).sum(),
+        logged_wall_seconds: crate::novelty::experiment::logged_runs(out).1,
         fig3,
         table1,
     };
@@ -404,8 +407,14 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
     let _ = writeln!(
         md,
         "Cells finished: {} of {} ({} computed by the last invocation in {:.0} s wall time; \
-         {:.0} s of per-cell wall time summed over all finished cells).\n",
-        s.cells_done, s.cells_total, s.cells_run_now, s.run_seconds, s.compute_seconds
+         {:.0} s wall time over all computing invocations in `runs.csv`; {:.0} s of per-cell \
+         wall time summed over all finished cells).\n",
+        s.cells_done,
+        s.cells_total,
+        s.cells_run_now,
+        s.run_seconds,
+        s.logged_wall_seconds,
+        s.compute_seconds
     );
     let _ = writeln!(
         md,

@@ -62,7 +62,7 @@ pub fn train_rnd(
     let arch = rnd_architecture(trunk);
     let [c, h, w] = [arch.input.channels, arch.input.height, arch.input.width].map(usize::from);
     let len = c * h * w;
-    if len == 0 || images.is_empty() || images.len() % len != 0 {
+    if len == 0 || images.is_empty() || !images.len().is_multiple_of(len) {
         return Err(TrainError::Config(format!(
             "{} pixels are not whole images of {len}",
             images.len()

@@ -63,12 +63,17 @@ impl SimHash {
         width: usize,
         seed: u64,
     ) -> Result<Self, TrainError> {
-        if cfg.bits == 0 || cfg.cell == 0 || cfg.bins == 0 || !(cfg.beta > 0.0) {
+        if cfg.bits == 0
+            || cfg.cell == 0
+            || cfg.bins == 0
+            || !cfg.beta.is_finite()
+            || cfg.beta <= 0.0
+        {
             return Err(TrainError::Config(
                 "SimHash bits, cell, bins and beta must be positive".into(),
             ));
         }
-        if height % cfg.cell != 0 || width % cfg.cell != 0 {
+        if !height.is_multiple_of(cfg.cell) || !width.is_multiple_of(cfg.cell) {
             return Err(TrainError::Config(format!(
                 "BASS cell {} does not divide the {height}x{width} image",
                 cfg.cell
