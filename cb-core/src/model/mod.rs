@@ -4,6 +4,7 @@ mod forward;
 mod plan;
 
 pub use forward::{Observation, Outputs, Posterior, Stage};
+pub(crate) use plan::check_tensor;
 pub use plan::{SlotSpec, tensor_slots};
 
 use crate::blob::{self, Architecture, Blob, Preprocess};

@@ -129,6 +129,39 @@ enum Source<'t, 'a> {
     Record(heapless::Vec<SlotSpec, MAX_TENSORS>),
 }
 
+/// Check that `t` is slot `slot` with `shape` and `elem`-byte elements, and
+/// return its bytes. Shared by the f32 and int8 loaders.
+pub(crate) fn check_tensor<'a>(
+    t: &TensorRef<'a>,
+    slot: TensorSlot,
+    shape: &[usize],
+    elem: usize,
+) -> Result<&'a [u8]> {
+    let mut name = heapless::String::<40>::new();
+    write!(name, "{slot}").map_err(|_| Error::TensorName { slot })?;
+    if t.name != name.as_str() {
+        return Err(Error::TensorName { slot });
+    }
+    if t.shape.len() != shape.len()
+        || t.shape
+            .iter()
+            .zip(shape)
+            .any(|(&a, &b)| usize::try_from(a).ok() != Some(b))
+    {
+        return Err(Error::TensorShape { slot });
+    }
+    let elements = shape.iter().try_fold(1usize, |acc, &d| mul(acc, d))?;
+    let bytes = mul(elements, elem)?;
+    if t.data.0.len() != bytes {
+        return Err(Error::TensorLength {
+            slot,
+            expected: bytes,
+            found: t.data.0.len(),
+        });
+    }
+    Ok(t.data.0)
+}
+
 /// Walks the blob's tensors in slot order, checking each one.
 struct Tensors<'t, 'a> {
     source: Source<'t, 'a>,
@@ -150,29 +183,9 @@ impl<'a> Tensors<'_, 'a> {
             }
         };
         let t = list.next().ok_or_else(|| self.count.clone())?;
-        let mut name = heapless::String::<40>::new();
-        write!(name, "{slot}").map_err(|_| Error::TensorName { slot })?;
-        if t.name != name.as_str() {
-            return Err(Error::TensorName { slot });
-        }
-        if t.shape.len() != shape.len()
-            || t.shape
-                .iter()
-                .zip(shape)
-                .any(|(&a, &b)| usize::try_from(a).ok() != Some(b))
-        {
-            return Err(Error::TensorShape { slot });
-        }
+        let data = check_tensor(t, slot, shape, 4)?;
         let elements = shape.iter().try_fold(1usize, |acc, &d| mul(acc, d))?;
-        let bytes = mul(elements, 4)?;
-        if t.data.0.len() != bytes {
-            return Err(Error::TensorLength {
-                slot,
-                expected: bytes,
-                found: t.data.0.len(),
-            });
-        }
-        let view = F32Le::new(t.data.0);
+        let view = F32Le::new(data);
         if let Some(element) = view.iter().position(|x| !x.is_finite()) {
             return Err(Error::NonFiniteWeight { slot, element });
         }

@@ -2,15 +2,13 @@
 //! length, every quantisation parameter's range, and the per-layer sizes the
 //! forward pass needs.
 
-use core::fmt::Write;
-
 use crate::blob::{
     ActQuant, Activation, Blob, F32Le, Layer, MAX_LAYERS, Precision, QParams, QuantSpec, Requant,
     TensorRef,
 };
 use crate::error::{Error, Owner, Result, TensorSlot};
 use crate::kernels::conv2d::Conv2dShape;
-use crate::model::tensor_slots;
+use crate::model::{check_tensor, tensor_slots};
 
 /// Little-endian i32 elements borrowed from the blob.
 #[derive(Debug, Clone, Copy)]
@@ -95,32 +93,7 @@ struct Reader<'t, 'a> {
 impl<'a> Reader<'_, 'a> {
     fn next(&mut self, slot: TensorSlot, shape: &[usize], elem: usize) -> Result<&'a [u8]> {
         let t = self.list.next().ok_or_else(|| self.count.clone())?;
-        let mut name = heapless::String::<40>::new();
-        write!(name, "{slot}").map_err(|_| Error::TensorName { slot })?;
-        if t.name != name.as_str() {
-            return Err(Error::TensorName { slot });
-        }
-        if t.shape.len() != shape.len()
-            || t.shape
-                .iter()
-                .zip(shape)
-                .any(|(&a, &b)| usize::try_from(a).ok() != Some(b))
-        {
-            return Err(Error::TensorShape { slot });
-        }
-        let n = shape
-            .iter()
-            .try_fold(1usize, |acc, &d| acc.checked_mul(d))
-            .and_then(|n| n.checked_mul(elem))
-            .ok_or(Error::SizeOverflow)?;
-        if t.data.0.len() != n {
-            return Err(Error::TensorLength {
-                slot,
-                expected: n,
-                found: t.data.0.len(),
-            });
-        }
-        Ok(t.data.0)
+        check_tensor(t, slot, shape, elem)
     }
 
     fn f32s(&mut self, slot: TensorSlot, shape: &[usize]) -> Result<F32Le<'a>> {
