@@ -327,6 +327,8 @@ pub fn write_all(
         "distraction_sd",
         "sdr",
         "row_spearman",
+        "map_mean",
+        "signal_over_mean",
         "paper_sdr",
     ])
     .map_err(csv_err(&table_csv))?;
@@ -340,6 +342,8 @@ pub fn write_all(
             fmt_opt(s.map(|s| s.distraction), 6),
             fmt_opt(s.map(|s| s.sdr), 4),
             fmt_opt(s.map(|s| s.row_spearman), 4),
+            fmt_opt(s.map(|s| s.mean), 6),
+            fmt_opt(s.map(|s| s.signal / s.mean), 4),
             fmt_opt(e.paper, 2),
         ])
         .map_err(csv_err(&table_csv))?;
@@ -442,7 +446,9 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
          p_t of the standard deviation over p_d (see `cb-train/src/novelty/sdr.rs`); in brackets \
          the Spearman correlation of the row means with p_t (negative = novelty falls as the \
          target becomes common). The paper's formula is unpublished, so its numbers are a \
-         reference for the ordering, not for the values.\n\n",
+         reference for the ordering, not for the values. `table1.csv` also gives S / mean of \
+         the map: the SDR is scale-free, so a nearly constant map (S / mean near 0) can still \
+         score high.\n\n",
     );
     md.push_str(&table1_markdown(cfg, s));
     md.push_str("\n## Fig. 3: CB test KL by retention ratio\n\n| class | ");

@@ -31,6 +31,10 @@ pub struct SdrReport {
     pub sdr: f64,
     /// Spearman correlation of the row means with the rows' `p_t`.
     pub row_spearman: f64,
+    /// Mean of the whole map. `signal / mean` tells how much of the bonus
+    /// moves with rarity at all: a map that is nearly constant can still have
+    /// a large SDR, because the SDR is scale-free.
+    pub mean: f64,
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -68,6 +72,7 @@ pub fn sdr(grid: &[Vec<f64>], p_t: &[f64]) -> Option<SdrReport> {
             signal / distraction
         },
         row_spearman: spearman(&row_means, p_t),
+        mean: mean(&row_means),
     })
 }
 
@@ -139,6 +144,7 @@ mod tests {
         assert!((r.distraction - d).abs() < 1e-12, "{r:?}");
         assert!((r.sdr - s / d).abs() < 1e-9);
         assert!((r.row_spearman + 1.0).abs() < 1e-12);
+        assert!((r.mean - 2.0).abs() < 1e-12);
         // Scale-free.
         let scaled: Vec<Vec<f64>> = grid
             .iter()
