@@ -105,32 +105,9 @@ impl QuantBlob {
 /// Min and max of every traced tensor over the calibration set.
 #[derive(Debug, Clone, Default)]
 pub struct Ranges {
-    ranges: HashMap<StageKey, (f32, f32)>,
+    ranges: HashMap<Stage, (f32, f32)>,
     /// Observations seen.
     pub count: usize,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-enum StageKey {
-    Input,
-    Layer(usize),
-    Mu,
-    SigmaPre,
-    Policy,
-    Value,
-}
-
-impl From<Stage> for StageKey {
-    fn from(s: Stage) -> Self {
-        match s {
-            Stage::Input => Self::Input,
-            Stage::Layer(i) => Self::Layer(i),
-            Stage::Mu => Self::Mu,
-            Stage::SigmaPre => Self::SigmaPre,
-            Stage::Policy => Self::Policy,
-            Stage::Value => Self::Value,
-        }
-    }
 }
 
 impl Ranges {
@@ -149,7 +126,7 @@ impl Ranges {
             let ranges = &mut r.ranges;
             model.infer_traced(obs, &mut scratch, &mut |stage, values| {
                 let e = ranges
-                    .entry(stage.into())
+                    .entry(stage)
                     .or_insert((f32::INFINITY, f32::NEG_INFINITY));
                 for &v in values {
                     e.0 = e.0.min(v);
@@ -161,7 +138,7 @@ impl Ranges {
         Ok(r)
     }
 
-    fn params(&self, key: StageKey) -> Result<QParams, BlobError> {
+    fn params(&self, key: Stage) -> Result<QParams, BlobError> {
         let &(lo, hi) = self
             .ranges
             .get(&key)
@@ -291,14 +268,14 @@ pub fn quantise(blob: &OwnedBlob, calibration: &[f32]) -> Result<QuantBlob, Blob
             bytes: t.data.iter().flat_map(|x| x.to_le_bytes()).collect(),
         });
     }
-    let input = ranges.params(StageKey::Input)?;
+    let input = ranges.params(Stage::Input)?;
     let mut cur = input;
     let mut layers = heapless::Vec::new();
     for (i, layer) in arch.layers.iter().enumerate() {
         let index = u8::try_from(i).map_err(|_| err("layer index"))?;
         let lq = match *layer {
             Layer::Conv2d { .. } | Layer::Dense { .. } => {
-                let output = ranges.params(StageKey::Layer(i))?;
+                let output = ranges.params(Stage::Layer(i))?;
                 linear(
                     &mut tensors,
                     blob,
@@ -317,7 +294,7 @@ pub fn quantise(blob: &OwnedBlob, calibration: &[f32]) -> Result<QuantBlob, Blob
                 if !(0.0..1.0).contains(&slope) {
                     return Err(err("int8 leaky ReLU needs a slope in [0, 1)"));
                 }
-                let output = ranges.params(StageKey::Layer(i))?;
+                let output = ranges.params(Stage::Layer(i))?;
                 let ratio = f64::from(cur.scale) / f64::from(output.scale);
                 LayerQuant {
                     output,
@@ -345,28 +322,28 @@ pub fn quantise(blob: &OwnedBlob, calibration: &[f32]) -> Result<QuantBlob, Blob
     };
     let h = arch.heads;
     let mu = head(
-        StageKey::Mu,
+        Stage::Mu,
         h.latent.is_some(),
         TensorSlot::MuWeight,
         TensorSlot::MuBias,
         Owner::Mu,
     )?;
     let sigma = head(
-        StageKey::SigmaPre,
+        Stage::SigmaPre,
         h.latent.is_some(),
         TensorSlot::SigmaWeight,
         TensorSlot::SigmaBias,
         Owner::Sigma,
     )?;
     let policy = head(
-        StageKey::Policy,
+        Stage::Policy,
         h.policy_actions.is_some(),
         TensorSlot::PolicyWeight,
         TensorSlot::PolicyBias,
         Owner::Policy,
     )?;
     let value = head(
-        StageKey::Value,
+        Stage::Value,
         h.value_outputs.is_some(),
         TensorSlot::ValueWeight,
         TensorSlot::ValueBias,

@@ -4,7 +4,6 @@
 
 use std::path::Path;
 
-use cb_core::blob::Preprocess;
 use serde::Serialize;
 
 use crate::data::idx;
@@ -106,12 +105,4 @@ pub fn quantise_and_report(
     };
     drop(qm);
     Ok((int8_bytes, report))
-}
-
-/// The preprocessing the trainer's exports use.
-pub fn preprocess(clip: f32) -> Preprocess {
-    Preprocess {
-        pixel_scale: 1.0 / 255.0,
-        clip,
-    }
 }

@@ -42,7 +42,7 @@ impl Layout {
 
 /// Where in the network a traced tensor comes from (see
 /// [`Model::infer_traced`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stage {
     /// The normalised, clipped input.
     Input,
