@@ -1,0 +1,28 @@
+//! *Treasure Hunt*, the paper's grid world (Section 5.2), with the Random Box
+//! distraction and its onset conditions.
+//!
+//! The agent moves on a `grid x grid` board rendered as one greyscale image of
+//! `grid * cell_px` pixels a side (defaults: 8 x 8 cells of 3 x 3 pixels, a
+//! 24 x 24 image). It is drawn as a disc (value 1.0); the item as a triangle
+//! (value 0.6) that is drawn only while the agent is within
+//! [`WorldConfig::visibility`] cells of it. Taking the item gives +1 and a new
+//! item appears on a random free cell; an episode lasts
+//! [`WorldConfig::episode_steps`] steps (3,000).
+//!
+//! The distraction (boxes of `N(0, 0.3)` pixel noise, clamped to [0, 1]) is
+//! drawn on a frame when its [`Onset`] condition holds: the agent has not
+//! moved for `k` steps, or it is within `r` cells of a corner, or a per-step
+//! coin comes up. The paper does not give its map size, visibility or onset
+//! parameters; the values here are this project's, fixed for every method.
+//!
+//! [`World`] is one copy; [`VecWorld`] steps many copies per call, optionally
+//! on several threads. Both are seeded and deterministic.
+
+mod config;
+mod render;
+mod vec_world;
+mod world;
+
+pub use config::{Action, BoxDistraction, Onset, WorldConfig, WorldError};
+pub use vec_world::VecWorld;
+pub use world::{EpisodeStats, StepInfo, World};

@@ -1,0 +1,99 @@
+//! Drawing a board state into a greyscale image.
+
+use rand::Rng;
+use rand::rngs::StdRng;
+use rand_distr::{Distribution, Normal};
+
+use super::config::{BoxDistraction, WorldConfig};
+
+/// Pixel value of the agent's disc.
+pub const AGENT_VALUE: f32 = 1.0;
+/// Pixel value of the item's triangle.
+pub const ITEM_VALUE: f32 = 0.6;
+
+/// Whether pixel `(y, x)` of a `c x c` cell lies in the agent's disc (radius
+/// 0.45 c around the cell centre, pixel centres tested).
+fn in_disc(y: usize, x: usize, c: usize) -> bool {
+    let r = 0.45 * c as f32;
+    let (dy, dx) = (
+        y as f32 + 0.5 - c as f32 / 2.0,
+        x as f32 + 0.5 - c as f32 / 2.0,
+    );
+    dy * dy + dx * dx <= r * r
+}
+
+/// Whether pixel `(y, x)` of a `c x c` cell lies in the item's upward
+/// triangle (apex at the top centre, base along the bottom row).
+fn in_triangle(y: usize, x: usize, c: usize) -> bool {
+    let half_width = (y as f32 + 1.0) / 2.0;
+    ((x as f32 + 0.5) - c as f32 / 2.0).abs() <= half_width
+}
+
+/// Draw a shape into cell `(row, col)` of `img`.
+fn stamp(
+    img: &mut [f32],
+    cfg: &WorldConfig,
+    [row, col]: [u32; 2],
+    value: f32,
+    inside: fn(usize, usize, usize) -> bool,
+) {
+    let (c, side) = (cfg.cell_px as usize, cfg.image_side());
+    let (y0, x0) = (row as usize * c, col as usize * c);
+    for y in 0..c {
+        for x in 0..c {
+            if inside(y, x, c) {
+                img[(y0 + y) * side + x0 + x] = value;
+            }
+        }
+    }
+}
+
+/// Render the board: background 0, the agent, and the item if `item` is
+/// given. `img` must hold `cfg.obs_len()` values (checked by the caller).
+pub fn board(img: &mut [f32], cfg: &WorldConfig, agent: [u32; 2], item: Option<[u32; 2]>) {
+    img.fill(0.0);
+    if let Some(item) = item {
+        stamp(img, cfg, item, ITEM_VALUE, in_triangle);
+    }
+    stamp(img, cfg, agent, AGENT_VALUE, in_disc);
+}
+
+/// Add the Random Box distraction to `img` (a `side x side` image) and clamp
+/// it to [0, 1].
+pub fn boxes(img: &mut [f32], side: usize, spec: &BoxDistraction, rng: &mut StdRng) {
+    let s = spec.size_px as usize;
+    // A validated configuration has a finite, non-negative std.
+    let Ok(noise) = Normal::new(0.0f32, spec.std) else {
+        return;
+    };
+    let count = rng.random_range(spec.min_boxes..=spec.max_boxes);
+    for _ in 0..count {
+        let y0 = rng.random_range(0..=side - s);
+        let x0 = rng.random_range(0..=side - s);
+        for y in y0..y0 + s {
+            for p in &mut img[y * side + x0..y * side + x0 + s] {
+                *p = (*p + noise.sample(rng)).clamp(0.0, 1.0);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shapes_in_a_three_pixel_cell() {
+        let disc: Vec<bool> = (0..9).map(|i| in_disc(i / 3, i % 3, 3)).collect();
+        let tri: Vec<bool> = (0..9).map(|i| in_triangle(i / 3, i % 3, 3)).collect();
+        // a plus sign and a filled triangle: distinguishable shapes
+        assert_eq!(
+            disc,
+            [false, true, false, true, true, true, false, true, false]
+        );
+        assert_eq!(
+            tri,
+            [false, true, false, true, true, true, true, true, true]
+        );
+    }
+}

@@ -1,0 +1,250 @@
+//! One copy of the world: rules, episode bookkeeping and rendering.
+
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+
+use super::config::{Action, Onset, WorldConfig, WorldError};
+use super::render;
+
+/// Statistics of a finished episode.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EpisodeStats {
+    /// Items taken (the extrinsic return).
+    pub ret: f32,
+    /// Steps taken.
+    pub length: u32,
+    /// Share of the board's cells the agent visited, in [0, 1].
+    pub coverage: f32,
+    /// Share of the episode's frames that carried the distraction.
+    pub distracted_share: f32,
+}
+
+/// What one step produced.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct StepInfo {
+    /// Extrinsic reward: 1 if the item was taken, else 0.
+    pub reward: f32,
+    /// The episode hit its step limit; the observation returned with this
+    /// step is already the first one of the next episode.
+    pub done: bool,
+    /// The observation returned with this step carries the distraction.
+    pub distracted: bool,
+    /// The finished episode's statistics when `done`.
+    pub episode: Option<EpisodeStats>,
+}
+
+/// One Treasure Hunt board. Construction validates the configuration, so
+/// stepping cannot fail on a built world.
+#[derive(Clone, Debug)]
+pub struct World {
+    cfg: WorldConfig,
+    rng: StdRng,
+    agent: [u32; 2],
+    item: [u32; 2],
+    /// Consecutive steps without changing cell.
+    still: u32,
+    /// Steps into the current episode.
+    t: u32,
+    visited: Vec<bool>,
+    ret: f32,
+    distracted_frames: u32,
+    /// Whether the current frame carries the distraction.
+    distracted: bool,
+}
+
+impl World {
+    /// A world for `cfg`, reproducible from `seed`, at the start of an
+    /// episode (agent and item on random distinct cells).
+    pub fn new(cfg: WorldConfig, seed: u64) -> Result<Self, WorldError> {
+        cfg.validate()?;
+        let mut w = Self {
+            cfg,
+            rng: StdRng::seed_from_u64(seed),
+            agent: [0, 0],
+            item: [0, 0],
+            still: 0,
+            t: 0,
+            visited: vec![false; cfg.cells()],
+            ret: 0.0,
+            distracted_frames: 0,
+            distracted: false,
+        };
+        w.reset();
+        Ok(w)
+    }
+
+    /// Start a new episode: agent and item on random distinct cells.
+    pub fn reset(&mut self) {
+        let g = self.cfg.grid;
+        self.agent = [self.rng.random_range(0..g), self.rng.random_range(0..g)];
+        self.item = self.free_cell();
+        self.still = 0;
+        self.t = 0;
+        self.visited.fill(false);
+        self.mark_visited();
+        self.ret = 0.0;
+        self.distracted_frames = 0;
+        self.distracted = self.onset_holds();
+    }
+
+    /// Put the agent and the item on given cells (scripted scenarios and
+    /// tests). The visited set restarts at the placed agent; the step counter
+    /// and the stillness count are left alone.
+    pub fn place(&mut self, agent: [u32; 2], item: [u32; 2]) -> Result<(), WorldError> {
+        let grid = self.cfg.grid;
+        for [row, col] in [agent, item] {
+            if row >= grid || col >= grid {
+                return Err(WorldError::OffBoard { row, col, grid });
+            }
+        }
+        self.agent = agent;
+        self.item = item;
+        self.visited.fill(false);
+        self.mark_visited();
+        self.distracted = self.onset_holds();
+        Ok(())
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &WorldConfig {
+        &self.cfg
+    }
+
+    /// The agent's cell `[row, col]`.
+    pub fn agent(&self) -> [u32; 2] {
+        self.agent
+    }
+
+    /// The item's cell `[row, col]`.
+    pub fn item(&self) -> [u32; 2] {
+        self.item
+    }
+
+    /// Steps taken in the current episode.
+    pub fn steps(&self) -> u32 {
+        self.t
+    }
+
+    /// Whether the current frame carries the distraction.
+    pub fn is_distracted(&self) -> bool {
+        self.distracted
+    }
+
+    /// Whether the item is drawn on the current frame.
+    pub fn item_visible(&self) -> bool {
+        let [dr, dc] = [0, 1].map(|i| self.agent[i] as f32 - self.item[i] as f32);
+        dr * dr + dc * dc <= self.cfg.visibility * self.cfg.visibility
+    }
+
+    /// Share of the board visited so far in this episode.
+    pub fn coverage(&self) -> f32 {
+        self.visited.iter().filter(|&&v| v).count() as f32 / self.visited.len() as f32
+    }
+
+    /// Take one step. At the step limit the episode's statistics are
+    /// returned and a new episode starts.
+    pub fn step(&mut self, action: Action) -> StepInfo {
+        let g = i64::from(self.cfg.grid);
+        let [dr, dc] = action.delta();
+        let to = [
+            (i64::from(self.agent[0]) + dr).clamp(0, g - 1) as u32,
+            (i64::from(self.agent[1]) + dc).clamp(0, g - 1) as u32,
+        ];
+        if to == self.agent {
+            self.still = self.still.saturating_add(1);
+        } else {
+            self.still = 0;
+            self.agent = to;
+        }
+        self.mark_visited();
+        let mut reward = 0.0;
+        if self.agent == self.item {
+            reward = 1.0;
+            self.item = self.free_cell();
+        }
+        self.ret += reward;
+        self.t += 1;
+        self.distracted = self.onset_holds();
+        self.distracted_frames += u32::from(self.distracted);
+        if self.t < self.cfg.episode_steps {
+            return StepInfo {
+                reward,
+                done: false,
+                distracted: self.distracted,
+                episode: None,
+            };
+        }
+        let stats = EpisodeStats {
+            ret: self.ret,
+            length: self.t,
+            coverage: self.coverage(),
+            distracted_share: self.distracted_frames as f32 / self.t as f32,
+        };
+        self.reset();
+        StepInfo {
+            reward,
+            done: true,
+            distracted: self.distracted,
+            episode: Some(stats),
+        }
+    }
+
+    /// Render the current frame into `out` (`config().obs_len()` values in
+    /// [0, 1], row-major). A distracted frame draws fresh random boxes.
+    pub fn render_into(&mut self, out: &mut [f32]) -> Result<(), WorldError> {
+        let expected = self.cfg.obs_len();
+        if out.len() != expected {
+            return Err(WorldError::WrongLength {
+                what: "observation buffer",
+                expected,
+                found: out.len(),
+            });
+        }
+        let item = self.item_visible().then_some(self.item);
+        render::board(out, &self.cfg, self.agent, item);
+        if self.distracted {
+            render::boxes(out, self.cfg.image_side(), &self.cfg.boxes, &mut self.rng);
+        }
+        Ok(())
+    }
+
+    /// The current frame as a new vector.
+    pub fn observation(&mut self) -> Vec<f32> {
+        let mut v = vec![0.0; self.cfg.obs_len()];
+        // The buffer has the right length by construction.
+        let _ = self.render_into(&mut v);
+        v
+    }
+
+    fn mark_visited(&mut self) {
+        let i = self.agent[0] as usize * self.cfg.grid as usize + self.agent[1] as usize;
+        if let Some(v) = self.visited.get_mut(i) {
+            *v = true;
+        }
+    }
+
+    /// A uniformly random cell other than the agent's.
+    fn free_cell(&mut self) -> [u32; 2] {
+        let g = self.cfg.grid;
+        let n = g * g;
+        let agent = self.agent[0] * g + self.agent[1];
+        let mut k = self.rng.random_range(0..n - 1);
+        if k >= agent {
+            k += 1;
+        }
+        [k / g, k % g]
+    }
+
+    fn onset_holds(&mut self) -> bool {
+        match self.cfg.onset {
+            Onset::None => false,
+            Onset::Movement { still_steps } => self.still >= still_steps,
+            Onset::Location { radius } => {
+                let far = self.cfg.grid - 1;
+                let near = |v: u32| v <= radius || far - v <= radius;
+                near(self.agent[0]) && near(self.agent[1])
+            }
+            Onset::Bernoulli { p } => self.rng.random::<f32>() < p,
+        }
+    }
+}

@@ -1,0 +1,272 @@
+//! The Treasure Hunt world's rules, distraction onsets, determinism and
+//! errors.
+
+use firmware_sim::treasure_hunt::{
+    Action, BoxDistraction, Onset, StepInfo, VecWorld, World, WorldConfig, WorldError,
+};
+
+fn world(onset: Onset) -> World {
+    World::new(
+        WorldConfig {
+            onset,
+            ..WorldConfig::default()
+        },
+        7,
+    )
+    .unwrap()
+}
+
+#[test]
+fn walls_stop_the_agent_and_moves_change_cell() {
+    let mut w = world(Onset::None);
+    w.place([0, 0], [7, 7]).unwrap();
+    w.step(Action::Up);
+    w.step(Action::Left);
+    assert_eq!(w.agent(), [0, 0]);
+    w.step(Action::Down);
+    w.step(Action::Right);
+    assert_eq!(w.agent(), [1, 1]);
+    w.step(Action::Stay);
+    assert_eq!(w.agent(), [1, 1]);
+}
+
+#[test]
+fn taking_the_item_pays_one_and_respawns_it_elsewhere() {
+    let mut w = world(Onset::None);
+    for _ in 0..50 {
+        w.place([3, 3], [3, 4]).unwrap();
+        assert_eq!(w.step(Action::Right).reward, 1.0);
+        assert_ne!(w.item(), w.agent());
+        assert!(w.item()[0] < 8 && w.item()[1] < 8);
+    }
+    w.place([3, 3], [5, 5]).unwrap();
+    assert_eq!(w.step(Action::Right).reward, 0.0);
+}
+
+#[test]
+fn episode_ends_at_the_step_limit_with_its_statistics() {
+    let cfg = WorldConfig {
+        episode_steps: 10,
+        ..WorldConfig::default()
+    };
+    let mut w = World::new(cfg, 1).unwrap();
+    w.place([0, 0], [0, 1]).unwrap();
+    let mut infos: Vec<StepInfo> = Vec::new();
+    for a in [Action::Right; 10] {
+        infos.push(w.step(a));
+    }
+    assert!(infos[..9].iter().all(|i| !i.done && i.episode.is_none()));
+    let last = infos[9];
+    assert!(last.done);
+    let stats = last.episode.unwrap();
+    assert_eq!(stats.length, 10);
+    let total: f32 = infos.iter().map(|i| i.reward).sum();
+    assert_eq!(stats.ret, total);
+    assert!(stats.ret >= 1.0);
+    // visited the eight cells of row 0
+    assert!(
+        (stats.coverage - 8.0 / 64.0).abs() < 1e-6,
+        "{}",
+        stats.coverage
+    );
+    assert_eq!(w.steps(), 0, "a new episode started");
+}
+
+#[test]
+fn the_item_is_drawn_only_within_the_visibility_radius() {
+    let mut w = world(Onset::None);
+    let has_item = |obs: &[f32]| obs.iter().any(|&p| (p - 0.6).abs() < 1e-6);
+    w.place([0, 0], [0, 2]).unwrap();
+    assert!(w.item_visible());
+    assert!(has_item(&w.observation()));
+    w.place([0, 0], [2, 2]).unwrap(); // distance 2.83 > 2
+    assert!(!w.item_visible());
+    let obs = w.observation();
+    assert!(!has_item(&obs));
+    // the agent's disc is always drawn: 5 pixels of a plus sign
+    assert_eq!(obs.iter().filter(|&&p| p == 1.0).count(), 5);
+    assert_eq!(obs.len(), 24 * 24);
+}
+
+#[test]
+fn movement_onset_needs_k_still_steps_and_a_move_clears_it() {
+    let mut w = world(Onset::Movement { still_steps: 3 });
+    w.place([4, 4], [0, 0]).unwrap();
+    assert!(!w.step(Action::Stay).distracted);
+    assert!(!w.step(Action::Stay).distracted);
+    assert!(w.step(Action::Stay).distracted);
+    assert!(w.step(Action::Stay).distracted);
+    assert!(!w.step(Action::Up).distracted);
+    // walking into a wall counts as not moving
+    w.place([0, 4], [7, 7]).unwrap();
+    let flags: Vec<bool> = (0..3).map(|_| w.step(Action::Up).distracted).collect();
+    assert_eq!(flags, [false, false, true]);
+}
+
+#[test]
+fn location_onset_fires_near_every_corner_only() {
+    let mut w = world(Onset::Location { radius: 1 });
+    let mut hot = 0;
+    for r in 0..8 {
+        for c in 0..8 {
+            w.place([r, c], if [r, c] == [4, 4] { [3, 3] } else { [4, 4] })
+                .unwrap();
+            let expect = (r <= 1 || r >= 6) && (c <= 1 || c >= 6);
+            assert_eq!(w.is_distracted(), expect, "cell ({r}, {c})");
+            hot += usize::from(expect);
+        }
+    }
+    assert_eq!(hot, 16);
+    w.place([0, 7], [4, 4]).unwrap();
+    assert!(w.step(Action::Stay).distracted);
+    assert!(!w.step(Action::Left).distracted || w.agent()[1] >= 6);
+}
+
+#[test]
+fn distracted_frames_carry_noise_boxes_clamped_to_the_unit_range() {
+    let mut w = world(Onset::Bernoulli { p: 1.0 });
+    w.place([4, 4], [0, 0]).unwrap();
+    let a = w.observation();
+    let b = w.observation();
+    assert_ne!(a, b, "fresh boxes on every frame");
+    assert!(a.iter().all(|p| (0.0..=1.0).contains(p)));
+    let mut clean = world(Onset::Bernoulli { p: 0.0 });
+    clean.place([4, 4], [0, 0]).unwrap();
+    let c = clean.observation();
+    let differ = a.iter().zip(&c).filter(|(x, y)| x != y).count();
+    // at least one 6x6 box, most of whose pixels moved
+    assert!(differ > 10, "{differ} pixels differ");
+    assert!(!clean.is_distracted());
+    for _ in 0..100 {
+        assert!(!clean.step(Action::Stay).distracted);
+    }
+}
+
+#[test]
+fn bernoulli_onset_rate_matches_p() {
+    let mut w = world(Onset::Bernoulli { p: 0.25 });
+    let n = 20_000;
+    let hits = (0..n).filter(|_| w.step(Action::Stay).distracted).count();
+    let rate = hits as f64 / n as f64;
+    assert!((rate - 0.25).abs() < 0.015, "rate {rate}");
+}
+
+fn rollout(mut v: VecWorld, steps: usize) -> (Vec<f32>, Vec<StepInfo>) {
+    let (n, len) = (v.len(), v.obs_len());
+    let mut obs = vec![0.0; n * len];
+    let mut info = vec![StepInfo::default(); n];
+    let mut all_obs = Vec::new();
+    let mut all_info = Vec::new();
+    for t in 0..steps {
+        let actions: Vec<usize> = (0..n).map(|i| (i * 7 + t * 3) % 5).collect();
+        v.step(&actions, &mut obs, &mut info).unwrap();
+        all_obs.extend_from_slice(&obs);
+        all_info.extend_from_slice(&info);
+    }
+    (all_obs, all_info)
+}
+
+#[test]
+fn seeded_worlds_are_deterministic_with_and_without_threads() {
+    let cfg = WorldConfig {
+        onset: Onset::Bernoulli { p: 0.3 },
+        episode_steps: 40,
+        ..WorldConfig::default()
+    };
+    let one = rollout(VecWorld::new(cfg, 5, 11, 1).unwrap(), 100);
+    let again = rollout(VecWorld::new(cfg, 5, 11, 1).unwrap(), 100);
+    let threaded = rollout(VecWorld::new(cfg, 5, 11, 2).unwrap(), 100);
+    let other = rollout(VecWorld::new(cfg, 5, 12, 1).unwrap(), 100);
+    assert_eq!(one, again);
+    assert_eq!(one, threaded);
+    assert_ne!(one.0, other.0);
+    assert_eq!(one.1.iter().filter(|i| i.done).count(), 5 * 2);
+}
+
+#[test]
+fn invalid_settings_and_inputs_are_errors() {
+    let bad =
+        |cfg: WorldConfig| matches!(World::new(cfg, 0), Err(WorldError::InvalidConfig { .. }));
+    let d = WorldConfig::default();
+    assert!(bad(WorldConfig { grid: 1, ..d }));
+    assert!(bad(WorldConfig { cell_px: 0, ..d }));
+    assert!(bad(WorldConfig {
+        visibility: f32::NAN,
+        ..d
+    }));
+    assert!(bad(WorldConfig {
+        episode_steps: 0,
+        ..d
+    }));
+    assert!(bad(WorldConfig {
+        onset: Onset::Movement { still_steps: 0 },
+        ..d
+    }));
+    assert!(bad(WorldConfig {
+        onset: Onset::Location { radius: 8 },
+        ..d
+    }));
+    assert!(bad(WorldConfig {
+        onset: Onset::Bernoulli { p: 1.5 },
+        ..d
+    }));
+    let boxes = |b: BoxDistraction| WorldConfig { boxes: b, ..d };
+    let b = BoxDistraction::default();
+    assert!(bad(boxes(BoxDistraction { min_boxes: 0, ..b })));
+    assert!(bad(boxes(BoxDistraction {
+        min_boxes: 5,
+        max_boxes: 4,
+        ..b
+    })));
+    assert!(bad(boxes(BoxDistraction { size_px: 25, ..b })));
+    assert!(bad(boxes(BoxDistraction { std: -1.0, ..b })));
+    assert!(VecWorld::new(d, 0, 0, 1).is_err());
+    assert!(VecWorld::new(d, 2, 0, 0).is_err());
+
+    assert_eq!(
+        Action::from_index(5),
+        Err(WorldError::BadAction { index: 5 })
+    );
+    let mut w = World::new(d, 0).unwrap();
+    assert!(matches!(
+        w.render_into(&mut [0.0; 10]),
+        Err(WorldError::WrongLength {
+            expected: 576,
+            found: 10,
+            ..
+        })
+    ));
+    assert!(matches!(
+        w.place([8, 0], [0, 0]),
+        Err(WorldError::OffBoard { .. })
+    ));
+
+    let mut v = VecWorld::new(d, 2, 0, 1).unwrap();
+    let mut obs = vec![0.0; 2 * 576];
+    let mut info = vec![StepInfo::default(); 2];
+    let before: Vec<[u32; 2]> = v.worlds().iter().map(World::agent).collect();
+    assert!(matches!(
+        v.step(&[0, 9], &mut obs, &mut info),
+        Err(WorldError::BadAction { index: 9 })
+    ));
+    let after: Vec<[u32; 2]> = v.worlds().iter().map(World::agent).collect();
+    assert_eq!(before, after, "a rejected batch moves nobody");
+    assert!(v.step(&[0], &mut obs, &mut info).is_err());
+    assert!(v.step(&[0, 0], &mut obs[..10], &mut info).is_err());
+}
+
+#[test]
+fn config_reads_from_toml_like_serde_with_defaults() {
+    // serde round trip through JSON (the trainer reads TOML with the same derive)
+    let cfg = WorldConfig {
+        onset: Onset::LOCATION,
+        ..WorldConfig::default()
+    };
+    let text = serde_json::to_string(&cfg).unwrap();
+    let back: WorldConfig = serde_json::from_str(&text).unwrap();
+    assert_eq!(cfg, back);
+    let partial: WorldConfig = serde_json::from_str(r#"{"grid": 10}"#).unwrap();
+    assert_eq!(partial.grid, 10);
+    assert_eq!(partial.episode_steps, 3000);
+    assert!(serde_json::from_str::<WorldConfig>(r#"{"gird": 10}"#).is_err());
+}
