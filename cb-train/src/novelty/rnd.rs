@@ -52,6 +52,29 @@ fn head(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
         .ok_or(TrainError::Internal("RND network without an output head"))
 }
 
+/// The target network's outputs for every (normalised) image, row-major.
+fn target_outputs(
+    target: &CbNet,
+    normalised: &[f32],
+    [c, h, w]: [usize; 3],
+) -> Result<Vec<f32>, TrainError> {
+    let len = c * h * w;
+    let device = Device::flex();
+    let mut out = Vec::with_capacity(normalised.len() / len * usize::from(RND_OUTPUTS));
+    for chunk in normalised.chunks(256 * len) {
+        let x = Tensor::<4>::from_data(
+            TensorData::new(chunk.to_vec(), [chunk.len() / len, c, h, w]),
+            &device,
+        );
+        let y = head(target, x)?
+            .into_data()
+            .try_into_vec::<f32>()
+            .map_err(|_| TrainError::Internal("RND target output is not f32"))?;
+        out.extend_from_slice(&y);
+    }
+    Ok(out)
+}
+
 /// Train an RND predictor on `images` (`n x len`, the trainer's [0, 1] scale)
 /// for `cfg.epochs` epochs; `cfg.beta` is ignored.
 pub fn train_rnd(
@@ -75,12 +98,15 @@ pub fn train_rnd(
     }
     let device = training_device();
     let mut predictor = CbNet::new_seeded(&arch, None, &device, cfg.seed ^ 0x52AD)?;
-    let target = CbNet::new_seeded(&arch, None, &device, cfg.seed ^ 0x7A46)?;
+    let target = CbNet::new_seeded(&arch, None, &device, cfg.seed ^ 0x7A46)?.valid();
     let mut optim = AdamConfig::new().init();
     let mut stats = ObsStats::new(len);
     stats.update(images);
     let normalised = stats.normalise(images, cfg.clip);
     let n = images.len() / len;
+    // The target is fixed: its outputs are computed once, without a graph.
+    let goals = target_outputs(&target, &normalised, [c, h, w])?;
+    let outputs = usize::from(RND_OUTPUTS);
     let mut rng = StdRng::seed_from_u64(cfg.seed);
     let mut order: Vec<usize> = (0..n).collect();
     let mut log = Vec::new();
@@ -88,11 +114,13 @@ pub fn train_rnd(
         order.shuffle(&mut rng);
         for batch in order.chunks(cfg.batch_size) {
             let mut x = Vec::with_capacity(batch.len() * len);
+            let mut y = Vec::with_capacity(batch.len() * outputs);
             for &i in batch {
                 x.extend_from_slice(&normalised[i * len..(i + 1) * len]);
+                y.extend_from_slice(&goals[i * outputs..(i + 1) * outputs]);
             }
             let xt = Tensor::<4>::from_data(TensorData::new(x, [batch.len(), c, h, w]), &device);
-            let goal = head(&target, xt.clone())?.detach();
+            let goal = Tensor::<2>::from_data(TensorData::new(y, [batch.len(), outputs]), &device);
             let loss = (head(&predictor, xt)? - goal)
                 .powi_scalar(2)
                 .mean_dim(1)
@@ -104,7 +132,7 @@ pub fn train_rnd(
     }
     Ok(RndTrained {
         predictor: predictor.valid(),
-        target: target.valid(),
+        target,
         stats,
         log,
     })

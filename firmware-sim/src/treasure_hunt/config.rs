@@ -189,7 +189,7 @@ impl WorldConfig {
         }
         match self.onset {
             Onset::None => {}
-            Onset::Movement { still_steps } if still_steps == 0 => {
+            Onset::Movement { still_steps: 0 } => {
                 return bad("movement onset needs still_steps >= 1".into());
             }
             Onset::Location { radius } if radius >= self.grid => {
