@@ -78,10 +78,10 @@ fn the_item_is_drawn_only_within_the_visibility_radius() {
     let has_item = |obs: &[f32]| obs.iter().any(|&p| (p - 0.6).abs() < 1e-6);
     w.place([0, 0], [0, 2]).unwrap();
     assert!(w.item_visible());
-    assert!(has_item(&w.observation()));
+    assert!(has_item(&w.frame().to_vec()));
     w.place([0, 0], [2, 2]).unwrap(); // distance 2.83 > 2
     assert!(!w.item_visible());
-    let obs = w.observation();
+    let obs = w.frame().to_vec();
     assert!(!has_item(&obs));
     // the agent's disc is always drawn: 5 pixels of a plus sign
     assert_eq!(obs.iter().filter(|&&p| p == 1.0).count(), 5);
@@ -126,13 +126,15 @@ fn location_onset_fires_near_every_corner_only() {
 fn distracted_frames_carry_noise_boxes_clamped_to_the_unit_range() {
     let mut w = world(Onset::Bernoulli { p: 1.0 });
     w.place([4, 4], [0, 0]).unwrap();
-    let a = w.observation();
-    let b = w.observation();
+    let a = w.frame().to_vec();
+    assert_eq!(a, w.frame(), "a frame is drawn once");
+    w.step(Action::Stay);
+    let b = w.frame().to_vec();
     assert_ne!(a, b, "fresh boxes on every frame");
     assert!(a.iter().all(|p| (0.0..=1.0).contains(p)));
     let mut clean = world(Onset::Bernoulli { p: 0.0 });
     clean.place([4, 4], [0, 0]).unwrap();
-    let c = clean.observation();
+    let c = clean.frame().to_vec();
     let differ = a.iter().zip(&c).filter(|(x, y)| x != y).count();
     // at least one 6x6 box, most of whose pixels moved
     assert!(differ > 10, "{differ} pixels differ");

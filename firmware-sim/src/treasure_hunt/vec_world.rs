@@ -46,10 +46,10 @@ impl VecWorld {
     }
 
     /// Render every copy's current frame into `obs` (`len() * obs_len()`).
-    pub fn observe(&mut self, obs: &mut [f32]) -> Result<(), WorldError> {
+    pub fn observe(&self, obs: &mut [f32]) -> Result<(), WorldError> {
         let len = self.obs_len();
         self.check(obs.len(), len * self.len(), "observation batch")?;
-        for (w, o) in self.worlds.iter_mut().zip(obs.chunks_exact_mut(len)) {
+        for (w, o) in self.worlds.iter().zip(obs.chunks_exact_mut(len)) {
             w.render_into(o)?;
         }
         Ok(())

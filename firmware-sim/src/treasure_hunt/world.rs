@@ -50,6 +50,8 @@ pub struct World {
     distracted_frames: u32,
     /// Whether the current frame carries the distraction.
     distracted: bool,
+    /// The current frame, rendered when the state changes.
+    frame: Vec<f32>,
 }
 
 impl World {
@@ -68,6 +70,7 @@ impl World {
             ret: 0.0,
             distracted_frames: 0,
             distracted: false,
+            frame: vec![0.0; cfg.obs_len()],
         };
         w.reset();
         Ok(w)
@@ -85,6 +88,7 @@ impl World {
         self.ret = 0.0;
         self.distracted_frames = 0;
         self.distracted = self.onset_holds();
+        self.render();
     }
 
     /// Put the agent and the item on given cells (scripted scenarios and
@@ -102,6 +106,7 @@ impl World {
         self.visited.fill(false);
         self.mark_visited();
         self.distracted = self.onset_holds();
+        self.render();
         Ok(())
     }
 
@@ -167,6 +172,7 @@ impl World {
         self.distracted = self.onset_holds();
         self.distracted_frames += u32::from(self.distracted);
         if self.t < self.cfg.episode_steps {
+            self.render();
             return StepInfo {
                 reward,
                 done: false,
@@ -189,31 +195,36 @@ impl World {
         }
     }
 
-    /// Render the current frame into `out` (`config().obs_len()` values in
-    /// [0, 1], row-major). A distracted frame draws fresh random boxes.
-    pub fn render_into(&mut self, out: &mut [f32]) -> Result<(), WorldError> {
-        let expected = self.cfg.obs_len();
-        if out.len() != expected {
+    /// The current frame: `config().obs_len()` values in [0, 1], row-major.
+    /// A distracted frame carries boxes drawn afresh at each step.
+    pub fn frame(&self) -> &[f32] {
+        &self.frame
+    }
+
+    /// Copy the current frame into `out` (`config().obs_len()` values).
+    pub fn render_into(&self, out: &mut [f32]) -> Result<(), WorldError> {
+        if out.len() != self.frame.len() {
             return Err(WorldError::WrongLength {
                 what: "observation buffer",
-                expected,
+                expected: self.frame.len(),
                 found: out.len(),
             });
         }
-        let item = self.item_visible().then_some(self.item);
-        render::board(out, &self.cfg, self.agent, item);
-        if self.distracted {
-            render::boxes(out, self.cfg.image_side(), &self.cfg.boxes, &mut self.rng);
-        }
+        out.copy_from_slice(&self.frame);
         Ok(())
     }
 
-    /// The current frame as a new vector.
-    pub fn observation(&mut self) -> Vec<f32> {
-        let mut v = vec![0.0; self.cfg.obs_len()];
-        // The buffer has the right length by construction.
-        let _ = self.render_into(&mut v);
-        v
+    fn render(&mut self) {
+        let item = self.item_visible().then_some(self.item);
+        render::board(&mut self.frame, &self.cfg, self.agent, item);
+        if self.distracted {
+            render::boxes(
+                &mut self.frame,
+                self.cfg.image_side(),
+                &self.cfg.boxes,
+                &mut self.rng,
+            );
+        }
     }
 
     fn mark_visited(&mut self) {
