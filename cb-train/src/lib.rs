@@ -2,8 +2,9 @@
 //!
 //! The std trainer of Curiosity-Bottleneck on burn 0.22 (flex CPU backend): the
 //! CB network built from cb-core's [`cb_core::blob::Architecture`], the VIB
-//! loss, running observation statistics, and export to / import from cb-core
-//! blobs.
+//! loss, running observation statistics, export to / import from cb-core
+//! blobs, the static novelty experiment ([`novelty`]) and PPO on Treasure
+//! Hunt ([`rl`]).
 #![deny(missing_docs)]
 
 pub mod bench;
@@ -18,6 +19,7 @@ pub mod novelty_demo;
 pub mod obs_stats;
 pub mod plot;
 pub mod quant_export;
+pub mod rl;
 pub mod train;
 
 pub use error::TrainError;

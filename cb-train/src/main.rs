@@ -101,6 +101,23 @@ enum Command {
     /// Fig. 4 heat maps and Table 1 (SDR) for CB, CB-noKL, RND and SimHash.
     /// Finished cells are kept under --out and skipped by a rerun.
     Novelty(NoveltyArgs),
+    /// The Treasure Hunt experiment of the paper's Section 5.2 (Fig. 5): PPO
+    /// with each exploration method under both distraction onsets. Finished
+    /// runs are kept under --out and skipped by a rerun.
+    TreasureHunt(TreasureHuntArgs),
+    /// Environment steps per second of PPO alone and PPO + each bonus,
+    /// measured one after the other in this process.
+    TreasureHuntBench {
+        /// TOML settings (defaults for anything not given).
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// PPO updates timed per method (after one warm-up update).
+        #[arg(long, default_value_t = 6)]
+        updates: usize,
+        /// Folder for the timed runs and `bench.json`.
+        #[arg(long, default_value = "out/treasure-hunt-bench")]
+        out: PathBuf,
+    },
     /// Data-set tools.
     Data {
         #[command(subcommand)]
@@ -136,6 +153,43 @@ enum Mode {
     Quick,
     /// The paper's 9 x 9 grid, all classes, 3 seeds, all images (days).
     Full,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
+enum RlMode {
+    /// One seed, 20,480 steps per run, 500-step episodes: checks the
+    /// pipeline in a few minutes.
+    Smoke,
+    /// Three seeds, the config's run length (36 runs).
+    Standard,
+}
+
+#[derive(clap::Args)]
+struct TreasureHuntArgs {
+    /// Protocol size.
+    #[arg(long, value_enum, default_value = "smoke")]
+    mode: RlMode,
+    /// TOML settings (world, ppo, bonus, net); defaults for anything not given.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Output folder; defaults to out/treasure-hunt/<mode>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Runs trained at once.
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Override: methods, comma-separated.
+    #[arg(long, value_delimiter = ',', value_enum)]
+    methods: Option<Vec<cb_train::rl::exploration::Method>>,
+    /// Override: onsets (movement, location), comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    onsets: Option<Vec<String>>,
+    /// Override: seeds, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    seeds: Option<Vec<u64>>,
+    /// Override: environment steps per run.
+    #[arg(long)]
+    steps: Option<u64>,
 }
 
 #[derive(clap::Args)]
@@ -387,6 +441,30 @@ fn run(cli: Cli) -> Result<()> {
             println!("scratch: {scratch}");
         }
         Command::Novelty(args) => novelty(args)?,
+        Command::TreasureHunt(args) => treasure_hunt(args)?,
+        Command::TreasureHuntBench {
+            config,
+            updates,
+            out,
+        } => {
+            let cfg = rl_config(config.as_deref())?;
+            let speeds = cb_train::rl::bench::bench(
+                &cfg,
+                &cb_train::rl::exploration::Method::ALL,
+                updates,
+                &out.join("runs"),
+            )?;
+            println!("| method | steps/s | time per step vs PPO alone |");
+            println!("| --- | ---: | ---: |");
+            for s in &speeds {
+                println!(
+                    "| {} | {:.0} | {:.2}x |",
+                    s.method, s.steps_per_sec, s.overhead
+                );
+            }
+            cb_train::rl::ppo::write_json(&out.join("bench.json"), &speeds)?;
+            println!("written: {}", out.join("bench.json").display());
+        }
         Command::Data {
             command: DataCommand::Fetch { dataset, dir },
         } => {
@@ -396,6 +474,56 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+fn rl_config(path: Option<&std::path::Path>) -> Result<cb_train::rl::config::RlConfig> {
+    Ok(match path {
+        Some(p) => cb_train::rl::config::RlConfig::from_toml_file(p)?,
+        None => cb_train::rl::config::RlConfig::default(),
+    })
+}
+
+fn treasure_hunt(args: TreasureHuntArgs) -> Result<()> {
+    use cb_train::rl::experiment::{self, ExperimentConfig};
+    use firmware_sim::treasure_hunt::Onset;
+    let rl = rl_config(args.config.as_deref())?;
+    let (mut exp, mode) = match args.mode {
+        RlMode::Smoke => (ExperimentConfig::smoke(rl), "smoke"),
+        RlMode::Standard => (ExperimentConfig::standard(rl), "standard"),
+    };
+    if let Some(m) = args.methods {
+        exp.methods = m;
+    }
+    if let Some(s) = args.seeds {
+        exp.seeds = s;
+    }
+    if let Some(steps) = args.steps {
+        exp.rl.ppo.total_steps = steps;
+    }
+    if let Some(o) = args.onsets {
+        exp.onsets = o
+            .iter()
+            .map(|name| match name.as_str() {
+                "movement" => Ok(Onset::MOVEMENT),
+                "location" => Ok(Onset::LOCATION),
+                other => anyhow::bail!("unknown onset {other:?} (movement or location)"),
+            })
+            .collect::<Result<_>>()?;
+    }
+    let out = args
+        .out
+        .unwrap_or_else(|| PathBuf::from(format!("out/treasure-hunt/{mode}")));
+    let outcome = experiment::run(&exp, &out, args.jobs, true)?;
+    println!(
+        "{} of {} runs done ({} now, {:.0} s wall)",
+        outcome.summaries.len(),
+        outcome.total,
+        outcome.run_now,
+        outcome.seconds
+    );
+    print!("{}", outcome.table);
+    println!("report: {}", out.join("report.md").display());
     Ok(())
 }
 

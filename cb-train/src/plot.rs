@@ -34,6 +34,9 @@ pub struct Series {
     pub label: String,
     /// Points `(x, y)`.
     pub points: Vec<(f64, f64)>,
+    /// A shaded spread around the curve: `(x, low, high)` points (e.g. the
+    /// range over seeds); empty for none.
+    pub band: Vec<(f64, f64, f64)>,
 }
 
 /// A line chart of `series` written to `path` as a PNG.
@@ -45,10 +48,17 @@ pub fn line_chart(
     series: &[Series],
 ) -> Result<(), TrainError> {
     fonts();
-    let pts = || series.iter().flat_map(|s| s.points.iter());
+    let pts = || {
+        series.iter().flat_map(|s| {
+            s.points
+                .iter()
+                .copied()
+                .chain(s.band.iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]))
+        })
+    };
     let finite = |v: f64| v.is_finite();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for &(x, y) in pts() {
+    for (x, y) in pts() {
         if finite(x) && finite(y) {
             x0 = x0.min(x);
             x1 = x1.max(x);
@@ -78,6 +88,25 @@ pub fn line_chart(
         .map_err(|e| err(path, e))?;
     for (i, s) in series.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
+        let band: Vec<(f64, f64, f64)> = s
+            .band
+            .iter()
+            .copied()
+            .filter(|&(x, lo, hi)| finite(x) && finite(lo) && finite(hi))
+            .collect();
+        if band.len() > 1 {
+            let outline: Vec<(f64, f64)> = band
+                .iter()
+                .map(|&(x, _, hi)| (x, hi))
+                .chain(band.iter().rev().map(|&(x, lo, _)| (x, lo)))
+                .collect();
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    outline,
+                    color.mix(0.18).filled(),
+                )))
+                .map_err(|e| err(path, e))?;
+        }
         let points: Vec<(f64, f64)> = s
             .points
             .iter()
@@ -245,6 +274,7 @@ mod tests {
             &[Series {
                 label: "a".into(),
                 points: vec![(0.1, 3.0), (0.5, 2.0), (0.9, f64::NAN)],
+                band: vec![(0.1, 2.5, 3.5), (0.5, 1.0, 2.2)],
             }],
         )
         .unwrap();

@@ -246,6 +246,7 @@ pub fn write_all(
                 .copied()
                 .zip(c.mean_kl.iter().copied())
                 .collect(),
+            band: Vec::new(),
         })
         .collect();
     if !series.is_empty() {

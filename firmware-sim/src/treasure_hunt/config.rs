@@ -101,6 +101,7 @@ impl Onset {
 /// `size_px` pixels at uniformly random positions, each pixel receiving
 /// additive `N(0, std)` noise, then clamped to [0, 1].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct BoxDistraction {
     /// Fewest boxes on a distracted frame (default 1).
     pub min_boxes: u32,

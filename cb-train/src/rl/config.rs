@@ -1,0 +1,283 @@
+//! Settings of a Treasure Hunt PPO run, read from TOML.
+//!
+//! Every field has a default, so a config file names only what it changes.
+//! The defaults are the authors' PPO settings
+//! (`../shared/paper/implementation-facts.md`) scaled to a 2-core machine:
+//! 16 environments instead of 64 to 128, and small networks on the 24 x 24
+//! frames of the default world.
+
+use std::path::Path;
+
+use cb_core::blob::{Activation, Architecture, Heads, InputShape, Layer};
+use firmware_sim::treasure_hunt::WorldConfig;
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainError;
+use crate::novelty::simhash::SimHashConfig;
+
+/// PPO's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PpoConfig {
+    /// Environments stepped together (authors: 64 to 128).
+    pub envs: usize,
+    /// Steps per environment per rollout (authors: 128).
+    pub rollout: usize,
+    /// Passes over each rollout (authors: 4).
+    pub epochs: usize,
+    /// Minibatches per pass (authors: 4).
+    pub minibatches: usize,
+    /// Adam learning rate of the policy (authors: 1e-4 with 8x more data
+    /// per update; 3e-4 here).
+    pub lr: f64,
+    /// Surrogate clip range (authors: 0.1).
+    pub clip: f32,
+    /// Entropy bonus weight (authors: 0.001).
+    pub entropy: f32,
+    /// Value loss weight (authors: 1).
+    pub value_coef: f32,
+    /// Extrinsic discount (authors: 0.999).
+    pub gamma_ext: f32,
+    /// Intrinsic discount (authors: 0.99).
+    pub gamma_int: f32,
+    /// GAE lambda (authors: 0.95).
+    pub lambda: f32,
+    /// Weight of the extrinsic advantage (authors: 2).
+    pub ext_coef: f32,
+    /// Weight of the intrinsic advantage (authors: 1).
+    pub int_coef: f32,
+    /// Environment steps of the whole run (all environments together).
+    pub total_steps: u64,
+    /// Random-agent steps per environment that initialise the exploration
+    /// model's observation statistics (authors: 50); not counted in
+    /// `total_steps`.
+    pub obs_norm_steps: usize,
+    /// Normalise the combined advantage in each minibatch.
+    pub normalise_advantage: bool,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            envs: 16,
+            rollout: 128,
+            epochs: 4,
+            minibatches: 4,
+            lr: 3e-4,
+            clip: 0.1,
+            entropy: 0.001,
+            value_coef: 1.0,
+            gamma_ext: 0.999,
+            gamma_int: 0.99,
+            lambda: 0.95,
+            ext_coef: 2.0,
+            int_coef: 1.0,
+            total_steps: 1_000_000,
+            obs_norm_steps: 50,
+            normalise_advantage: true,
+        }
+    }
+}
+
+/// The exploration model's settings (those that do not apply to the chosen
+/// method are ignored).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BonusConfig {
+    /// Adam learning rate of the exploration model.
+    pub lr: f64,
+    /// Share of each PPO minibatch the exploration model trains on (RND's
+    /// 0.25: over 4 epochs, each rollout is seen about once).
+    pub proportion: f32,
+    /// CB's KL weight beta (authors: 1e-3).
+    pub beta: f64,
+    /// CB's latent size K (authors: 64).
+    pub latent: u16,
+    /// Output size of RND's and Dynamics' feature networks.
+    pub features: u16,
+    /// Observation clip after normalisation (authors: 5).
+    pub clip: f32,
+    /// SimHash's code and features.
+    pub simhash: SimHashConfig,
+}
+
+impl Default for BonusConfig {
+    fn default() -> Self {
+        Self {
+            lr: 3e-4,
+            proportion: 0.25,
+            beta: crate::loss::DEFAULT_BETA,
+            latent: 64,
+            features: 32,
+            clip: 5.0,
+            simhash: SimHashConfig {
+                bits: 64,
+                cell: 3,
+                bins: 8,
+                beta: 1.0,
+            },
+        }
+    }
+}
+
+/// Trunk shape shared by the policy and every learnt exploration model:
+/// convolutions (3x3, stride 2, padding 1, ReLU) then one dense layer.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NetConfig {
+    /// Output channels of each convolution.
+    pub convs: Vec<u16>,
+    /// Width of the dense layer.
+    pub dense: u16,
+}
+
+impl Default for NetConfig {
+    /// Convs 8 and 16, dense 64: the fast size (about 22,000
+    /// training samples per second at batch 512 here).
+    fn default() -> Self {
+        Self {
+            convs: vec![8, 16],
+            dense: 64,
+        }
+    }
+}
+
+impl NetConfig {
+    /// The trunk on a `side x side` single-channel frame with `heads`.
+    pub fn architecture(&self, side: usize, heads: Heads) -> Result<Architecture, TrainError> {
+        let side = u16::try_from(side)
+            .map_err(|_| TrainError::Config(format!("frame side {side} is too large")))?;
+        let mut layers = heapless::Vec::new();
+        let mut push = |l: Layer| {
+            layers
+                .push(l)
+                .map_err(|_| TrainError::Config("too many layers for cb-core".into()))
+        };
+        for &c in &self.convs {
+            push(Layer::Conv2d {
+                out_channels: c,
+                kernel: [3, 3],
+                stride: [2, 2],
+                padding: [1, 1],
+            })?;
+            push(Layer::Activation(Activation::Relu))?;
+        }
+        push(Layer::Flatten)?;
+        push(Layer::Dense {
+            out: u32::from(self.dense),
+        })?;
+        push(Layer::Activation(Activation::Relu))?;
+        let arch = Architecture {
+            input: InputShape {
+                channels: 1,
+                height: side,
+                width: side,
+            },
+            layers,
+            heads,
+        };
+        cb_core::tensor_slots(&arch)?;
+        Ok(arch)
+    }
+}
+
+/// A whole run's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct RlConfig {
+    /// The world (its `onset` is set per condition by the experiment).
+    pub world: WorldConfig,
+    /// PPO.
+    pub ppo: PpoConfig,
+    /// The exploration model.
+    pub bonus: BonusConfig,
+    /// Network trunk.
+    pub net: NetConfig,
+}
+
+impl RlConfig {
+    /// Read a TOML file; unknown keys are errors.
+    pub fn from_toml_file(path: &Path) -> Result<Self, TrainError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
+        Self::from_toml(&text).map_err(|e| match e {
+            TrainError::Config(reason) => TrainError::Data {
+                path: path.into(),
+                reason,
+            },
+            other => other,
+        })
+    }
+
+    /// Parse TOML text and validate it.
+    pub fn from_toml(text: &str) -> Result<Self, TrainError> {
+        let cfg: Self = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// This configuration as TOML (what a run records next to its results).
+    pub fn to_toml(&self) -> Result<String, TrainError> {
+        toml::to_string_pretty(self).map_err(|e| TrainError::Config(e.to_string()))
+    }
+
+    /// Check ranges.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        self.world
+            .validate()
+            .map_err(|e| TrainError::Config(e.to_string()))?;
+        let p = &self.ppo;
+        let bad = |what: &str| Err(TrainError::Config(what.to_string()));
+        if p.envs == 0 || p.rollout == 0 || p.epochs == 0 || p.minibatches == 0 {
+            return bad("ppo envs, rollout, epochs and minibatches must be at least 1");
+        }
+        if p.minibatches > p.envs * p.rollout {
+            return bad("ppo has more minibatches than samples in a rollout");
+        }
+        if p.total_steps < (p.envs * p.rollout) as u64 {
+            return bad("ppo total_steps is less than one rollout");
+        }
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        let unit = |v: f32| (0.0..=1.0).contains(&v);
+        if !positive(p.lr) || !positive(self.bonus.lr) {
+            return bad("learning rates must be positive");
+        }
+        if !(unit(p.gamma_ext) && p.gamma_ext < 1.0 && unit(p.gamma_int) && p.gamma_int < 1.0) {
+            return bad("discounts must be in [0, 1)");
+        }
+        if !unit(p.lambda) || !positive(f64::from(p.clip)) {
+            return bad("lambda must be in [0, 1] and clip positive");
+        }
+        for (name, v) in [
+            ("entropy", p.entropy),
+            ("value_coef", p.value_coef),
+            ("ext_coef", p.ext_coef),
+            ("int_coef", p.int_coef),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(TrainError::Config(format!("ppo {name} must be >= 0")));
+            }
+        }
+        let b = &self.bonus;
+        if !(b.proportion > 0.0 && b.proportion <= 1.0) {
+            return bad("bonus proportion must be in (0, 1]");
+        }
+        if !(b.beta.is_finite() && b.beta >= 0.0) || b.latent == 0 || b.features == 0 {
+            return bad("bonus beta must be >= 0 and latent, features >= 1");
+        }
+        if !positive(f64::from(b.clip)) {
+            return bad("bonus clip must be positive");
+        }
+        if self.net.convs.is_empty() || self.net.dense == 0 {
+            return bad("net needs at least one convolution and a dense layer");
+        }
+        self.net.architecture(
+            self.world.image_side(),
+            Heads {
+                latent: None,
+                policy_actions: Some(5),
+                value_outputs: Some(2),
+            },
+        )?;
+        Ok(())
+    }
+}

@@ -1,0 +1,106 @@
+//! Curiosity-Bottleneck in the RL setting: a compressor `p(Z|x)` whose
+//! latent predicts the extrinsic return through a Gaussian `q(y|z)` (squared
+//! error), trained with `(y - q(z))^2 + beta * KL` (the authors' loss); the
+//! bonus of `x_{t+1}` is `KL[p(Z|x_{t+1}) || N(0, I)]`. With `kl = false` it
+//! is CB-noKL: trained with beta = 0, bonus = summed posterior sigma.
+
+use std::path::{Path, PathBuf};
+
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use burn::tensor::activation;
+use cb_core::blob::Heads;
+use rand::{SeedableRng, rngs::StdRng};
+use rand_distr::{Distribution, StandardNormal};
+
+use super::{Batch, Exploration, Method, map_chunks, values, write_blob};
+use crate::error::TrainError;
+use crate::loss::{Target, kl_per_sample, vib_loss};
+use crate::model::CbNet;
+use crate::obs_stats::ObsStats;
+use crate::rl::config::RlConfig;
+use crate::train::{scalar, training_device};
+
+/// CB or CB-noKL.
+pub struct CbBonus {
+    net: CbNet,
+    optim: ModuleOptimizer,
+    kl: bool,
+    beta: f64,
+    lr: f64,
+    latent: usize,
+    clip: f32,
+    rng: StdRng,
+}
+
+impl CbBonus {
+    /// A fresh compressor on the configured trunk; `kl` selects CB (true) or
+    /// CB-noKL (false).
+    pub fn new(cfg: &RlConfig, seed: u64, kl: bool) -> Result<Self, TrainError> {
+        let heads = Heads {
+            latent: Some(cfg.bonus.latent),
+            policy_actions: None,
+            value_outputs: None,
+        };
+        let arch = cfg.net.architecture(cfg.world.image_side(), heads)?;
+        let net = CbNet::new_seeded(&arch, Some(1), &training_device(), seed ^ 0xCB)?;
+        Ok(Self {
+            net,
+            optim: AdamConfig::new().init(),
+            kl,
+            beta: if kl { cfg.bonus.beta } else { 0.0 },
+            lr: cfg.bonus.lr,
+            latent: usize::from(cfg.bonus.latent),
+            clip: cfg.bonus.clip,
+            rng: StdRng::seed_from_u64(seed ^ 0xCB_5EED),
+        })
+    }
+}
+
+impl Exploration for CbBonus {
+    fn method(&self) -> Method {
+        if self.kl { Method::Cb } else { Method::CbNoKl }
+    }
+
+    fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        let net = self.net.valid();
+        let kl = self.kl;
+        map_chunks(batch, batch.next_norm, |x| {
+            let (mu, pre) = net
+                .posterior(net.features(x))
+                .ok_or(TrainError::Internal("compressor without a latent head"))?;
+            if kl {
+                values(kl_per_sample(mu, pre))
+            } else {
+                values(activation::softplus(pre, 1.0).sum_dim(1))
+            }
+        })
+    }
+
+    fn train_step(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError> {
+        let device = training_device();
+        // (x_t, its extrinsic lambda-return): the same function p(Z|x) then
+        // scores x_{t+1}.
+        let x = batch.frames_tensor(batch.obs_norm, idx, &device);
+        let y: Vec<f32> = idx.iter().map(|&i| batch.ext_returns[i]).collect();
+        let y = Tensor::<2>::from_data(TensorData::new(y, [idx.len(), 1]), &device);
+        let eps: Vec<f32> = (0..idx.len() * self.latent)
+            .map(|_| StandardNormal.sample(&mut self.rng))
+            .collect();
+        let eps = Tensor::<2>::from_data(TensorData::new(eps, [idx.len(), self.latent]), &device);
+        let loss = vib_loss(&self.net, x, Target::Gaussian(y), eps, self.beta)?;
+        let value = scalar(loss.total.clone());
+        let grads = GradientsParams::from_grads(loss.total.backward(), &self.net);
+        self.net = self.optim.step(self.lr, self.net.clone(), grads);
+        Ok(value)
+    }
+
+    fn export(&self, stats: &ObsStats, dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
+        Ok(vec![write_blob(
+            &self.net.valid(),
+            stats,
+            self.clip,
+            dir.join("compressor.cbnb"),
+        )?])
+    }
+}

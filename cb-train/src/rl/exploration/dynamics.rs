@@ -1,0 +1,155 @@
+//! Dynamics-based curiosity (Burda et al. 2019b) in a random feature space:
+//! `phi` is a fixed, randomly initialised trunk; a forward model
+//! `g(phi(x_t), a_t)` is trained to predict `phi(x_{t+1})`, and the bonus is
+//! its mean squared error.
+
+use std::path::{Path, PathBuf};
+
+use burn::nn::{Linear, LinearConfig};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use burn::tensor::activation;
+
+use super::rnd::{feature_heads, head};
+use super::{Batch, Exploration, Method, map_chunks, values, write_blob};
+use crate::error::TrainError;
+use crate::model::CbNet;
+use crate::obs_stats::ObsStats;
+use crate::rl::config::RlConfig;
+use crate::train::{scalar, training_device};
+
+/// Actions the forward model is conditioned on (one-hot).
+const ACTIONS: usize = firmware_sim::treasure_hunt::Action::COUNT;
+
+/// `g`: one hidden layer of 64 on `[phi(x_t), onehot(a_t)]`.
+#[derive(Module, Debug)]
+pub struct ForwardModel {
+    hidden: Linear,
+    out: Linear,
+}
+
+impl ForwardModel {
+    fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        self.out.forward(activation::relu(self.hidden.forward(x)))
+    }
+}
+
+/// Features, forward model, and the rollout's features cached by
+/// [`Exploration::rewards`] for the training steps that follow.
+pub struct DynamicsBonus {
+    phi: CbNet,
+    model: ForwardModel,
+    optim: ModuleOptimizer,
+    lr: f64,
+    clip: f32,
+    features: usize,
+    cache: Option<(Vec<f32>, Vec<f32>)>,
+}
+
+impl DynamicsBonus {
+    /// A random feature network of `bonus.features` outputs on the configured
+    /// trunk and a fresh forward model.
+    pub fn new(cfg: &RlConfig, seed: u64) -> Result<Self, TrainError> {
+        let features = usize::from(cfg.bonus.features);
+        let arch = cfg
+            .net
+            .architecture(cfg.world.image_side(), feature_heads(cfg.bonus.features))?;
+        let device = training_device();
+        let phi = CbNet::new_seeded(&arch, None, &device, seed ^ 0xD1)?.valid();
+        let model = {
+            let _guard = crate::train::init_lock();
+            device.seed(seed ^ 0xD2);
+            ForwardModel {
+                hidden: LinearConfig::new(features + ACTIONS, 64).init(&device),
+                out: LinearConfig::new(64, features).init(&device),
+            }
+        };
+        Ok(Self {
+            phi,
+            model,
+            optim: AdamConfig::new().init(),
+            lr: cfg.bonus.lr,
+            clip: cfg.bonus.clip,
+            features,
+            cache: None,
+        })
+    }
+
+    /// `[phi rows, one-hot actions]` of transitions `idx` as a flat matrix.
+    fn inputs(&self, phi_obs: &[f32], actions: &[usize], idx: &[usize]) -> Vec<f32> {
+        let f = self.features;
+        let mut x = Vec::with_capacity(idx.len() * (f + ACTIONS));
+        for &i in idx {
+            x.extend_from_slice(&phi_obs[i * f..(i + 1) * f]);
+            let mut one_hot = [0.0f32; ACTIONS];
+            if let Some(slot) = one_hot.get_mut(actions[i]) {
+                *slot = 1.0;
+            }
+            x.extend_from_slice(&one_hot);
+        }
+        x
+    }
+
+    fn rows(&self, m: &[f32], idx: &[usize]) -> Vec<f32> {
+        let f = self.features;
+        idx.iter()
+            .flat_map(|&i| m[i * f..(i + 1) * f].iter().copied())
+            .collect()
+    }
+}
+
+impl Exploration for DynamicsBonus {
+    fn method(&self) -> Method {
+        Method::Dynamics
+    }
+
+    fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        let phi_obs = map_chunks(batch, batch.obs_norm, |x| values(head(&self.phi, x)?))?;
+        let phi_next = map_chunks(batch, batch.next_norm, |x| values(head(&self.phi, x)?))?;
+        let device = Device::flex();
+        let model = self.model.valid();
+        let all: Vec<usize> = (0..batch.len()).collect();
+        let (n, f) = (batch.len(), self.features);
+        let x = Tensor::<2>::from_data(
+            TensorData::new(self.inputs(&phi_obs, batch.actions, &all), [n, f + ACTIONS]),
+            &device,
+        );
+        let goal = Tensor::<2>::from_data(TensorData::new(phi_next.clone(), [n, f]), &device);
+        let err = values((model.forward(x) - goal).powi_scalar(2).mean_dim(1))?;
+        self.cache = Some((phi_obs, phi_next));
+        Ok(err)
+    }
+
+    fn train_step(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError> {
+        let (phi_obs, phi_next) = self.cache.as_ref().ok_or(TrainError::Internal(
+            "dynamics trained before it scored the rollout",
+        ))?;
+        let device = training_device();
+        let (n, f) = (idx.len(), self.features);
+        let x = Tensor::<2>::from_data(
+            TensorData::new(self.inputs(phi_obs, batch.actions, idx), [n, f + ACTIONS]),
+            &device,
+        );
+        let goal =
+            Tensor::<2>::from_data(TensorData::new(self.rows(phi_next, idx), [n, f]), &device);
+        let loss = (self.model.forward(x) - goal)
+            .powi_scalar(2)
+            .mean_dim(1)
+            .mean();
+        let value = scalar(loss.clone());
+        let grads = GradientsParams::from_grads(loss.backward(), &self.model);
+        self.model = self.optim.step(self.lr, self.model.clone(), grads);
+        Ok(value)
+    }
+
+    /// The feature network is a cb-core blob; the forward model is not a
+    /// cb-core architecture and is left to the checkpoint.
+    fn export(&self, stats: &ObsStats, dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
+        Ok(vec![write_blob(
+            &self.phi,
+            stats,
+            self.clip,
+            dir.join("dynamics-features.cbnb"),
+        )?])
+    }
+}

@@ -1,0 +1,15 @@
+//! Reinforcement learning on Treasure Hunt (paper Section 5.2): PPO with
+//! extrinsic and intrinsic value heads, the exploration bonuses (CB,
+//! CB-noKL, RND, Dynamics, SimHash, none), the experiment over onsets and
+//! seeds, and a speed benchmark.
+
+pub mod bench;
+pub mod config;
+pub mod env;
+pub mod experiment;
+pub mod exploration;
+pub mod gae;
+pub mod policy;
+pub mod ppo;
+pub mod report;
+pub mod reward_scale;

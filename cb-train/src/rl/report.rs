@@ -1,0 +1,197 @@
+//! The Treasure Hunt experiment's outputs: `results.csv` (one row per run),
+//! `report.md` (per onset and method: final return, coverage, time in
+//! distraction, the bonus on distracted vs clean frames, speed) and a
+//! learning-curve PNG per onset (mean over seeds, shaded min-max range).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::error::TrainError;
+use crate::plot::{Series, line_chart};
+use crate::rl::experiment::{ExperimentConfig, mean_sd, run_dir, run_name};
+use crate::rl::ppo::RunSummary;
+
+/// The columns of `metrics.csv` the report reads.
+#[derive(Debug, Clone, Copy, Deserialize)]
+struct MetricRow {
+    env_steps: u64,
+    episode_return: f32,
+    int_distracted: f32,
+    int_clean: f32,
+}
+
+fn read_metrics(path: &Path) -> Result<Vec<MetricRow>, TrainError> {
+    let mut r = csv::Reader::from_path(path).map_err(|e| TrainError::io(path, e.into()))?;
+    r.deserialize()
+        .collect::<Result<Vec<MetricRow>, _>>()
+        .map_err(|e| TrainError::Data {
+            path: path.into(),
+            reason: e.to_string(),
+        })
+}
+
+/// Mean over the last tenth of `rows` of `f` (finite values only).
+fn tail_mean(rows: &[MetricRow], f: impl Fn(&MetricRow) -> f32) -> f32 {
+    let k = (rows.len() / 10).max(1);
+    let v: Vec<f32> = rows[rows.len().saturating_sub(k)..]
+        .iter()
+        .map(f)
+        .filter(|v| v.is_finite())
+        .collect();
+    if v.is_empty() {
+        f32::NAN
+    } else {
+        v.iter().sum::<f32>() / v.len() as f32
+    }
+}
+
+fn pm((m, sd, n): (f64, f64, usize), digits: usize) -> String {
+    if n == 0 {
+        "-".into()
+    } else {
+        format!("{m:.digits$} ± {sd:.digits$}")
+    }
+}
+
+/// Write the report files; returns the markdown table.
+pub fn write_all(
+    exp: &ExperimentConfig,
+    out: &Path,
+    summaries: &BTreeMap<String, RunSummary>,
+) -> Result<String, TrainError> {
+    let mut csv = csv::Writer::from_path(out.join("results.csv"))
+        .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
+    csv.write_record([
+        "onset",
+        "method",
+        "seed",
+        "env_steps",
+        "seconds",
+        "steps_per_sec",
+        "final_return",
+        "final_coverage",
+        "final_distracted",
+        "final_items_per_1k",
+        "int_distracted_over_clean",
+    ])
+    .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
+    let mut md = String::new();
+    md.push_str(&format!(
+        "Treasure Hunt: {} x {} cells ({} x {} px), {} steps per episode, {} steps per run, \
+         {} environments; mean ± sd over seeds {:?}. Final = the last batch of finished \
+         episodes; bonus ratio = mean raw bonus on distracted / clean frames over the last \
+         10% of updates.\n\n",
+        exp.rl.world.grid,
+        exp.rl.world.grid,
+        exp.rl.world.image_side(),
+        exp.rl.world.image_side(),
+        exp.rl.world.episode_steps,
+        exp.rl.ppo.total_steps,
+        exp.rl.ppo.envs,
+        exp.seeds
+    ));
+    for &onset in &exp.onsets {
+        md.push_str(&format!("### Onset: {}\n\n", onset.name()));
+        md.push_str(
+            "| method | runs | final return | coverage | time in distraction | items / 1k steps | bonus distracted / clean | steps/s |\n\
+             | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+        );
+        let mut series = Vec::new();
+        for &method in &exp.methods {
+            let mut ret = Vec::new();
+            let mut cov = Vec::new();
+            let mut dis = Vec::new();
+            let mut items = Vec::new();
+            let mut ratio = Vec::new();
+            let mut speed = Vec::new();
+            let mut curves: Vec<Vec<(u64, f32)>> = Vec::new();
+            for &seed in &exp.seeds {
+                let Some(s) = summaries.get(&run_name(onset, method, seed)) else {
+                    continue;
+                };
+                let rows = read_metrics(&run_dir(out, onset, method, seed).join("metrics.csv"))?;
+                let r = tail_mean(&rows, |r| r.int_distracted) / tail_mean(&rows, |r| r.int_clean);
+                ret.push(s.final_return);
+                cov.push(s.final_coverage);
+                dis.push(s.final_distracted);
+                items.push(s.final_items_per_1k);
+                ratio.push(r);
+                speed.push(s.steps_per_sec as f32);
+                curves.push(
+                    rows.iter()
+                        .filter(|r| r.episode_return.is_finite())
+                        .map(|r| (r.env_steps, r.episode_return))
+                        .collect(),
+                );
+                csv.write_record([
+                    onset.name().to_string(),
+                    method.name().to_string(),
+                    seed.to_string(),
+                    s.env_steps.to_string(),
+                    format!("{:.1}", s.seconds),
+                    format!("{:.0}", s.steps_per_sec),
+                    format!("{:.3}", s.final_return),
+                    format!("{:.4}", s.final_coverage),
+                    format!("{:.4}", s.final_distracted),
+                    format!("{:.3}", s.final_items_per_1k),
+                    format!("{r:.4}"),
+                ])
+                .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
+            }
+            md.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                method.name(),
+                ret.len(),
+                pm(mean_sd(&ret), 1),
+                pm(mean_sd(&cov), 3),
+                pm(mean_sd(&dis), 3),
+                pm(mean_sd(&items), 2),
+                pm(mean_sd(&ratio), 2),
+                pm(mean_sd(&speed), 0),
+            ));
+            // The seeds share the configuration, so their episodes end at the
+            // same step counts; average the points all seeds reached.
+            let points = curves.iter().map(Vec::len).min().unwrap_or(0);
+            if points > 0 {
+                let mut mean_pts = Vec::new();
+                let mut band = Vec::new();
+                for k in 0..points {
+                    let x = curves[0][k].0 as f64;
+                    let ys: Vec<f64> = curves.iter().map(|c| f64::from(c[k].1)).collect();
+                    let m = ys.iter().sum::<f64>() / ys.len() as f64;
+                    let lo = ys.iter().copied().fold(f64::INFINITY, f64::min);
+                    let hi = ys.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                    mean_pts.push((x, m));
+                    band.push((x, lo, hi));
+                }
+                series.push(Series {
+                    label: format!("{} ({} seeds)", method.name(), curves.len()),
+                    points: mean_pts,
+                    band,
+                });
+            }
+        }
+        md.push('\n');
+        if !series.is_empty() {
+            let png = format!("curves-{}.png", onset.name());
+            line_chart(
+                &out.join(&png),
+                &format!("Treasure Hunt, {} onset", onset.name()),
+                "environment steps",
+                "episodic extrinsic return",
+                &series,
+            )?;
+            md.push_str(&format!(
+                "![learning curves, {} onset]({png})\n\n",
+                onset.name()
+            ));
+        }
+    }
+    csv.flush()
+        .map_err(|e| TrainError::io(out.join("results.csv"), e))?;
+    std::fs::write(out.join("report.md"), &md)
+        .map_err(|e| TrainError::io(out.join("report.md"), e))?;
+    Ok(md)
+}

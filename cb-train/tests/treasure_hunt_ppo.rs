@@ -1,0 +1,268 @@
+//! PPO on Treasure Hunt: configuration, each exploration bonus on a tiny
+//! case, a whole (tiny) run with its files, and the experiment's resume.
+
+use cb_train::rl::config::RlConfig;
+use cb_train::rl::experiment::{self, ExperimentConfig};
+use cb_train::rl::exploration::{Batch, Method};
+use cb_train::rl::ppo::{self, RunSpec};
+use firmware_sim::treasure_hunt::{Onset, StepInfo, VecWorld};
+
+/// A 4 x 4 board of 3-pixel cells (12 x 12 frames), tiny networks, short
+/// rollouts: fast enough for a debug-profile test.
+fn tiny() -> RlConfig {
+    RlConfig::from_toml(
+        r#"
+        [world]
+        grid = 4
+        episode_steps = 16
+        [world.boxes]
+        size_px = 3
+        [ppo]
+        envs = 2
+        rollout = 8
+        minibatches = 2
+        epochs = 2
+        total_steps = 32
+        obs_norm_steps = 4
+        [bonus]
+        latent = 8
+        features = 8
+        proportion = 1.0
+        lr = 3e-3
+        [net]
+        convs = [4]
+        dense = 8
+        "#,
+    )
+    .unwrap()
+}
+
+/// 16 transitions from a scripted walk.
+struct Rollout {
+    obs: Vec<f32>,
+    next: Vec<f32>,
+    actions: Vec<usize>,
+    returns: Vec<f32>,
+}
+
+fn rollout(cfg: &RlConfig) -> Rollout {
+    let mut w = VecWorld::new(cfg.world, 2, 5, 1).unwrap();
+    let len = cfg.world.obs_len();
+    let mut obs = vec![0.0; 2 * len];
+    w.observe(&mut obs).unwrap();
+    let mut info = vec![StepInfo::default(); 2];
+    let mut r = Rollout {
+        obs: Vec::new(),
+        next: Vec::new(),
+        actions: Vec::new(),
+        returns: Vec::new(),
+    };
+    let mut next = vec![0.0; 2 * len];
+    for t in 0..8 {
+        let a = vec![t % 5, (t + 2) % 5];
+        w.step(&a, &mut next, &mut info).unwrap();
+        r.obs.extend_from_slice(&obs);
+        r.next.extend_from_slice(&next);
+        r.actions.extend_from_slice(&a);
+        r.returns.extend([t as f32 * 0.5, 1.0]);
+        obs.clone_from(&next);
+    }
+    r
+}
+
+fn batch<'a>(r: &'a Rollout, norm: &'a [f32], next_norm: &'a [f32], side: usize) -> Batch<'a> {
+    Batch {
+        obs: &r.obs,
+        next_obs: &r.next,
+        obs_norm: norm,
+        next_norm,
+        actions: &r.actions,
+        ext_returns: &r.returns,
+        side,
+    }
+}
+
+#[test]
+fn config_reads_partial_toml_and_rejects_bad_values() {
+    let cfg = tiny();
+    assert_eq!(cfg.world.grid, 4);
+    assert_eq!(cfg.ppo.gamma_ext, 0.999, "unset keys keep their defaults");
+    let text = cfg.to_toml().unwrap();
+    assert_eq!(RlConfig::from_toml(&text).unwrap(), cfg, "TOML round trip");
+    for bad in [
+        "[ppo]\nenvs = 0",
+        "[ppo]\ngamma_ext = 1.0",
+        "[ppo]\nlr = -1.0",
+        "[bonus]\nproportion = 0.0",
+        "[world]\ngrid = 1",
+        "[net]\nconvs = []",
+        "[ppo]\nunknown_key = 3",
+        "[ppo]\nenvs = \"many\"",
+        "not toml at all [",
+    ] {
+        assert!(RlConfig::from_toml(bad).is_err(), "{bad:?} was accepted");
+    }
+    let missing = std::path::Path::new("/nonexistent/cb-config.toml");
+    assert!(RlConfig::from_toml_file(missing).is_err());
+}
+
+#[test]
+fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
+    let cfg = tiny();
+    let side = cfg.world.image_side();
+    let r = rollout(&cfg);
+    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
+    stats.update(&r.obs);
+    let norm = stats.normalise(&r.obs, 5.0);
+    let next_norm = stats.normalise(&r.next, 5.0);
+    let b = batch(&r, &norm, &next_norm, side);
+    let all: Vec<usize> = (0..b.len()).collect();
+    for method in Method::ALL {
+        let mut m = method.build(&cfg, 1).unwrap();
+        assert_eq!(m.method(), method);
+        let first = m.rewards(&b).unwrap();
+        assert_eq!(first.len(), 16, "{method:?}");
+        assert!(
+            first.iter().all(|v| v.is_finite() && *v >= 0.0),
+            "{method:?}: {first:?}"
+        );
+        match method {
+            Method::None => assert!(first.iter().all(|&v| v == 0.0)),
+            Method::SimHash => {
+                // scoring counts the frames: the same rollout again scores lower
+                let again = m.rewards(&b).unwrap();
+                assert!(again.iter().zip(&first).all(|(a, f)| a < f), "{again:?}");
+            }
+            Method::Rnd | Method::Dynamics | Method::Cb | Method::CbNoKl => {
+                let before = m.train_step(&b, &all).unwrap();
+                let mut after = before;
+                for _ in 0..60 {
+                    m.rewards(&b).unwrap();
+                    after = m.train_step(&b, &all).unwrap();
+                }
+                assert!(
+                    after < 0.5 * before,
+                    "{method:?}: loss {before} -> {after} on a fixed batch"
+                );
+            }
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let files = m.export(&stats, dir.path()).unwrap();
+        for f in &files {
+            let bytes = std::fs::read(f).unwrap();
+            cb_core::Model::from_bytes(&bytes).unwrap();
+        }
+        if method == Method::Cb {
+            // cb-core's bonus from the exported blob equals the trainer's
+            let bytes = std::fs::read(&files[0]).unwrap();
+            let model = cb_core::Model::from_bytes(&bytes).unwrap();
+            let mut scratch = vec![0.0; model.scratch_len()];
+            let ours = m.rewards(&b).unwrap();
+            for (i, frame) in r.next.chunks_exact(side * side).enumerate() {
+                let core = model.posterior(frame, &mut scratch).unwrap().bonus;
+                assert!(
+                    (core - ours[i]).abs() <= 1e-3 * ours[i].abs().max(1.0),
+                    "frame {i}: cb-core {core} vs trainer {}",
+                    ours[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_tiny_run_writes_metrics_checkpoint_and_blobs() {
+    let cfg = tiny();
+    let dir = tempfile::tempdir().unwrap();
+    let spec = RunSpec {
+        method: Method::Cb,
+        onset: Onset::LOCATION,
+        seed: 3,
+        out: dir.path().join("run"),
+        progress: false,
+    };
+    let (summary, rows) = ppo::run(&cfg, &spec).unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(summary.env_steps, 32);
+    assert_eq!(rows[1].env_steps, 32);
+    // 16-step episodes on 2 worlds end with the second 8-step rollout
+    assert_eq!((rows[0].episodes, rows[1].episodes), (0, 2));
+    assert!(summary.final_return.is_finite());
+    assert!((0.0..=1.0).contains(&summary.final_coverage));
+    assert!(
+        rows.iter()
+            .all(|r| r.entropy > 0.0 && r.entropy <= 5f32.ln() + 1e-4)
+    );
+    let run = dir.path().join("run");
+    for f in [
+        "metrics.csv",
+        "summary.json",
+        "config.toml",
+        "policy.cbnb",
+        "compressor.cbnb",
+    ] {
+        assert!(run.join(f).exists(), "{f} missing");
+    }
+    assert!(run.join("checkpoint/meta.json").exists());
+    let policy = std::fs::read(run.join("policy.cbnb")).unwrap();
+    let model = cb_core::Model::from_bytes(&policy).unwrap();
+    assert_eq!(model.input_len(), 144);
+    let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "header and two updates");
+    assert!(csv.starts_with("update,env_steps,"));
+    // the recorded config reads back and carries the run's onset
+    let recorded = RlConfig::from_toml_file(&run.join("config.toml")).unwrap();
+    assert_eq!(recorded.world.onset, Onset::LOCATION);
+
+    // deterministic: the same seed gives the same metrics
+    let again = RunSpec {
+        out: dir.path().join("again"),
+        ..spec
+    };
+    let (_, rows2) = ppo::run(&cfg, &again).unwrap();
+    let strip = |r: &ppo::UpdateRow| {
+        [
+            r.episode_return,
+            r.items_per_1k,
+            r.policy_loss,
+            r.int_distracted,
+            r.bonus_loss,
+        ]
+        .map(f32::to_bits)
+    };
+    assert_eq!(
+        rows.iter().map(strip).collect::<Vec<_>>(),
+        rows2.iter().map(strip).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn the_experiment_resumes_and_refuses_other_settings() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = ExperimentConfig {
+        rl: tiny(),
+        methods: vec![Method::None, Method::SimHash],
+        onsets: vec![Onset::MOVEMENT],
+        seeds: vec![0, 1],
+    };
+    let first = experiment::run(&exp, dir.path(), 2, false).unwrap();
+    assert_eq!((first.total, first.run_now), (4, 4));
+    assert!(first.table.contains("| sim-hash | 2 |"), "{}", first.table);
+    assert!(dir.path().join("report.md").exists());
+    assert!(dir.path().join("results.csv").exists());
+    assert!(dir.path().join("curves-movement.png").exists());
+    let second = experiment::run(&exp, dir.path(), 2, false).unwrap();
+    assert_eq!(second.run_now, 0, "finished runs are skipped");
+    std::fs::remove_dir_all(dir.path().join("runs/movement-none-s1")).unwrap();
+    let third = experiment::run(&exp, dir.path(), 1, false).unwrap();
+    assert_eq!(third.run_now, 1);
+    assert_eq!(
+        third.summaries["movement-none-s1"].final_return,
+        first.summaries["movement-none-s1"].final_return,
+        "a rerun cell is identical"
+    );
+    let mut other = exp.clone();
+    other.rl.ppo.lr = 1e-3;
+    assert!(experiment::run(&other, dir.path(), 1, false).is_err());
+    assert!(experiment::run(&exp, dir.path(), 0, false).is_err());
+}
