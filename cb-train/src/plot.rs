@@ -28,6 +28,21 @@ fn err(path: &Path, e: impl std::fmt::Display) -> TrainError {
     }
 }
 
+/// A tick label: whole numbers with thousands written as `k`/`M`, others
+/// with two decimals.
+fn tick(x: f64) -> String {
+    let a = x.abs();
+    if a >= 1e6 && (x / 1e5).fract() == 0.0 {
+        format!("{}M", x / 1e6)
+    } else if a >= 1e4 {
+        format!("{:.0}k", x / 1e3)
+    } else if x.fract() == 0.0 {
+        format!("{x:.0}")
+    } else {
+        format!("{x:.2}")
+    }
+}
+
 /// One curve of a line chart.
 pub struct Series {
     /// Legend label.
@@ -83,6 +98,7 @@ pub fn line_chart(
         .configure_mesh()
         .x_desc(x_label)
         .y_desc(y_label)
+        .x_label_formatter(&|x| tick(*x))
         .label_style(("sans-serif", 15))
         .draw()
         .map_err(|e| err(path, e))?;

@@ -266,3 +266,128 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     assert!(experiment::run(&other, dir.path(), 1, false).is_err());
     assert!(experiment::run(&exp, dir.path(), 0, false).is_err());
 }
+
+#[test]
+fn the_documented_config_file_is_the_default() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/treasure-hunt.toml");
+    assert_eq!(
+        RlConfig::from_toml_file(&path).unwrap(),
+        RlConfig::default()
+    );
+}
+
+/// The surrogate pushes probability towards actions with positive advantage,
+/// the clip stops the push at `1 + clip`, and the value heads fit targets.
+#[test]
+fn the_ppo_objective_moves_the_policy_the_right_way() {
+    use burn::optim::{AdamConfig, GradientsParams};
+    use cb_train::rl::surrogate::{Minibatch, losses};
+    use rand::{Rng, SeedableRng};
+    let cfg = tiny();
+    let device = cb_train::train::training_device();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(9);
+    let side = cfg.world.image_side();
+    let b = 40;
+    let frames: Vec<f32> = (0..b * side * side).map(|_| rng.random::<f32>()).collect();
+    let actions: Vec<usize> = (0..b).map(|i| i % 5).collect();
+    let advantages: Vec<f32> = actions
+        .iter()
+        .map(|&a| if a == 3 { 1.0 } else { -0.25 })
+        .collect();
+    let probe = |net: &cb_train::model::CbNet| {
+        // mean probability of action 3 = ratio with logp_old = 0 on action-3 rows
+        let mb = Minibatch {
+            frames: frames.clone(),
+            side,
+            actions: vec![3; b],
+            logp_old: vec![0.0; b],
+            advantages: vec![0.0; b],
+            ret_ext: vec![0.0; b],
+            ret_int: vec![0.0; b],
+        };
+        let l = losses(net, &mb, &cfg.ppo, &device).unwrap();
+        l.ratios.iter().sum::<f32>() / b as f32
+    };
+    let mut net = cb_train::rl::policy::policy_net(&cfg, &device, 4).unwrap();
+    let logp_now: Vec<f32> = {
+        let mb = Minibatch {
+            frames: frames.clone(),
+            side,
+            actions: actions.clone(),
+            logp_old: vec![0.0; b],
+            advantages: vec![0.0; b],
+            ret_ext: vec![0.0; b],
+            ret_int: vec![0.0; b],
+        };
+        let l = losses(&net, &mb, &cfg.ppo, &device).unwrap();
+        l.ratios.iter().map(|r| r.ln()).collect()
+    };
+    // The clip, exactly: ratio 1.5 on positive advantages counts as 1.1,
+    // ratio 0.5 on negative ones as 0.9 (clip 0.1).
+    let skewed = Minibatch {
+        frames: frames.clone(),
+        side,
+        actions: actions.clone(),
+        logp_old: logp_now
+            .iter()
+            .zip(&advantages)
+            .map(|(l, &a)| {
+                if a > 0.0 {
+                    l - 1.5f32.ln()
+                } else {
+                    l - 0.5f32.ln()
+                }
+            })
+            .collect(),
+        advantages: advantages.clone(),
+        ret_ext: vec![0.0; b],
+        ret_int: vec![0.0; b],
+    };
+    let l = losses(&net, &skewed, &cfg.ppo, &device).unwrap();
+    let want = -advantages
+        .iter()
+        .map(|&a| if a > 0.0 { 1.1 * a } else { 0.9 * a })
+        .sum::<f32>()
+        / b as f32;
+    let got = cb_train::train::scalar(l.policy);
+    assert!(
+        (got - want).abs() < 1e-4,
+        "clipped surrogate {got} vs {want}"
+    );
+
+    // Unclipped training raises the probability of the advantaged action and
+    // fits the value heads.
+    let start = probe(&net);
+    let mb = Minibatch {
+        frames: frames.clone(),
+        side,
+        actions: actions.clone(),
+        logp_old: logp_now,
+        advantages: advantages.clone(),
+        ret_ext: vec![2.0; b],
+        ret_int: vec![-1.0; b],
+    };
+    let mut p = cfg.ppo;
+    p.clip = 10.0;
+    p.entropy = 0.0;
+    let mut optim = AdamConfig::new().init();
+    let first = losses(&net, &mb, &p, &device).unwrap();
+    let first_value = cb_train::train::scalar(first.value.clone());
+    assert!(
+        first.ratios.iter().all(|r| (r - 1.0).abs() < 1e-4),
+        "ratio 1 at the start"
+    );
+    let mut last = first;
+    for _ in 0..60 {
+        let grads = GradientsParams::from_grads(last.total.backward(), &net);
+        net = optim.step(3e-3, net, grads);
+        last = losses(&net, &mb, &p, &device).unwrap();
+    }
+    let end = probe(&net);
+    assert!(
+        cb_train::train::scalar(last.value.clone()) < 0.2 * first_value,
+        "value heads fit their targets"
+    );
+    assert!(end > start + 0.15, "P(right) {start} -> {end}");
+}

@@ -13,3 +13,4 @@ pub mod policy;
 pub mod ppo;
 pub mod report;
 pub mod reward_scale;
+pub mod surrogate;

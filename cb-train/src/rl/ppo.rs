@@ -11,7 +11,6 @@ use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
-use burn::tensor::activation;
 use firmware_sim::treasure_hunt::{Onset, StepInfo, VecWorld, WorldConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
@@ -25,6 +24,7 @@ use crate::rl::exploration::{Batch, Exploration, Method};
 use crate::rl::gae::{Stream, gae};
 use crate::rl::policy::{self, forward, sample};
 use crate::rl::reward_scale::IntrinsicScaler;
+use crate::rl::surrogate::{Minibatch, normalise};
 use crate::train::{scalar, training_device};
 
 /// What to run.
@@ -81,6 +81,11 @@ pub struct UpdateRow {
     pub entropy: f32,
     /// Mean exploration-model loss.
     pub bonus_loss: f32,
+    /// Mean `(r - 1) - ln r` over all minibatch samples, `r` the probability
+    /// ratio: an estimate of the KL between the rollout and updated policies.
+    pub approx_kl: f64,
+    /// Share of minibatch samples whose ratio was outside the clip range.
+    pub clip_fraction: f64,
     /// Standard deviation the intrinsic rewards were divided by.
     pub int_scale: f64,
 }
@@ -300,49 +305,37 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         let mb = batch.div_ceil(p.minibatches);
         let bonus_take = ((mb as f32 * cfg.bonus.proportion).ceil() as usize).max(1);
         let (mut pl, mut vl, mut ent, mut bl, mut count) = (0.0, 0.0, 0.0, 0.0, 0.0f32);
+        let (mut kl_sum, mut clipped, mut samples) = (0.0f64, 0usize, 0usize);
         for _ in 0..p.epochs {
             order.shuffle(&mut rng);
             for idx in order.chunks(mb) {
-                let b = idx.len();
-                let x = rollout.frames_tensor(&obs_buf, idx, &device);
-                let pick = |v: &[f32]| -> Tensor<1> {
-                    let d: Vec<f32> = idx.iter().map(|&i| v[i]).collect();
-                    Tensor::from_data(TensorData::new(d, [b]), &device)
-                };
-                let mut a: Vec<f32> = idx.iter().map(|&i| adv[i]).collect();
-                if p.normalise_advantage && b > 1 {
-                    let m = mean(&a);
-                    let sd = (a.iter().map(|v| (v - m).powi(2)).sum::<f32>() / b as f32).sqrt();
-                    for v in &mut a {
-                        *v = (*v - m) / (sd + 1e-8);
-                    }
+                let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
+                let mut a = pick(&adv);
+                if p.normalise_advantage {
+                    normalise(&mut a);
                 }
-                let a = Tensor::<1>::from_data(TensorData::new(a, [b]), &device);
-                let acts: Vec<i64> = idx.iter().map(|&i| actions[i] as i64).collect();
-                let acts = Tensor::<2, Int>::from_data(TensorData::new(acts, [b, 1]), &device);
-                let o = forward(&net, x)?;
-                let logp_all = activation::log_softmax(o.logits, 1);
-                let logp = logp_all.clone().gather(1, acts).reshape([b]);
-                let ratio = (logp - pick(&logp_old)).exp();
-                let surr = (ratio.clone() * a.clone())
-                    .min_pair(ratio.clamp(1.0 - p.clip, 1.0 + p.clip) * a)
-                    .mean()
-                    .neg();
-                let ve = o.values.clone().narrow(1, 0, 1).reshape([b]);
-                let vi = o.values.narrow(1, 1, 1).reshape([b]);
-                let value = ((ve - pick(&ext.returns)).powi_scalar(2)
-                    + (vi - pick(&int.returns)).powi_scalar(2))
-                .mean()
-                .mul_scalar(0.5);
-                let entropy = (logp_all.clone().exp() * logp_all).sum_dim(1).mean().neg();
-                let loss = surr.clone() + value.clone().mul_scalar(p.value_coef)
-                    - entropy.clone().mul_scalar(p.entropy);
-                pl += scalar(surr);
-                vl += scalar(value);
-                ent += scalar(entropy);
+                let mb_data = Minibatch {
+                    frames: rollout.frames(&obs_buf, idx),
+                    side,
+                    actions: idx.iter().map(|&i| actions[i]).collect(),
+                    logp_old: pick(&logp_old),
+                    advantages: a,
+                    ret_ext: pick(&ext.returns),
+                    ret_int: pick(&int.returns),
+                };
+                let l = super::surrogate::losses(&net, &mb_data, &p, &device)?;
+                for r in &l.ratios {
+                    kl_sum += f64::from(r - 1.0 - r.ln());
+                    clipped += usize::from((r - 1.0).abs() > p.clip);
+                    samples += 1;
+                }
+                pl += scalar(l.policy.clone());
+                vl += scalar(l.value.clone());
+                ent += scalar(l.entropy.clone());
+                let loss = l.total;
                 let grads = GradientsParams::from_grads(loss.backward(), &net);
                 net = optim.step(p.lr, net, grads);
-                bl += explorer.train_step(&rollout, &idx[..bonus_take.min(b)])?;
+                bl += explorer.train_step(&rollout, &idx[..bonus_take.min(idx.len())])?;
                 count += 1.0;
             }
         }
@@ -387,10 +380,15 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             value_loss: vl / count,
             entropy: ent / count,
             bonus_loss: bl / count,
+            approx_kl: kl_sum / samples.max(1) as f64,
+            clip_fraction: clipped as f64 / samples.max(1) as f64,
             int_scale,
         };
         csv.serialize(row)
             .map_err(|e| TrainError::io(out.join("metrics.csv"), e.into()))?;
+        // Flushed every update so a running experiment can be watched.
+        csv.flush()
+            .map_err(|e| TrainError::io(out.join("metrics.csv"), e))?;
         rows.push(row);
         bar.set_message(format!(
             "items/1k {:.1} ret {:.1}",
