@@ -14,6 +14,7 @@ fn tiny() -> RlConfig {
         r#"
         [world]
         grid = 4
+        cell_px = 3
         episode_steps = 16
         [world.boxes]
         size_px = 3
@@ -262,7 +263,7 @@ fn the_experiment_resumes_and_refuses_other_settings() {
         "a rerun cell is identical"
     );
     let mut other = exp.clone();
-    other.rl.ppo.lr = 1e-3;
+    other.rl.ppo.lr = 5e-4;
     assert!(experiment::run(&other, dir.path(), 1, false).is_err());
     assert!(experiment::run(&exp, dir.path(), 0, false).is_err());
 }

@@ -5,15 +5,18 @@ use firmware_sim::treasure_hunt::{
     Action, BoxDistraction, Onset, StepInfo, VecWorld, World, WorldConfig, WorldError,
 };
 
+/// The tests' board: 8 x 8 cells of 3 pixels (24 x 24), fixed here so the
+/// tests do not move with the defaults.
+fn board() -> WorldConfig {
+    WorldConfig {
+        grid: 8,
+        cell_px: 3,
+        ..WorldConfig::default()
+    }
+}
+
 fn world(onset: Onset) -> World {
-    World::new(
-        WorldConfig {
-            onset,
-            ..WorldConfig::default()
-        },
-        7,
-    )
-    .unwrap()
+    World::new(WorldConfig { onset, ..board() }, 7).unwrap()
 }
 
 #[test]
@@ -47,7 +50,7 @@ fn taking_the_item_pays_one_and_respawns_it_elsewhere() {
 fn episode_ends_at_the_step_limit_with_its_statistics() {
     let cfg = WorldConfig {
         episode_steps: 10,
-        ..WorldConfig::default()
+        ..board()
     };
     let mut w = World::new(cfg, 1).unwrap();
     w.place([0, 0], [0, 1]).unwrap();
@@ -123,6 +126,27 @@ fn location_onset_fires_near_every_corner_only() {
 }
 
 #[test]
+fn default_location_onset_is_the_four_corner_cells() {
+    let cfg = WorldConfig {
+        onset: Onset::LOCATION,
+        ..WorldConfig::default()
+    };
+    assert_eq!((cfg.grid, cfg.image_side()), (6, 24));
+    let mut w = World::new(cfg, 1).unwrap();
+    let mut hot = Vec::new();
+    for r in 0..6 {
+        for c in 0..6 {
+            w.place([r, c], if [r, c] == [2, 2] { [3, 3] } else { [2, 2] })
+                .unwrap();
+            if w.is_distracted() {
+                hot.push([r, c]);
+            }
+        }
+    }
+    assert_eq!(hot, [[0, 0], [0, 5], [5, 0], [5, 5]]);
+}
+
+#[test]
 fn distracted_frames_carry_noise_boxes_clamped_to_the_unit_range() {
     let mut w = world(Onset::Bernoulli { p: 1.0 });
     w.place([4, 4], [0, 0]).unwrap();
@@ -173,7 +197,7 @@ fn seeded_worlds_are_deterministic_with_and_without_threads() {
     let cfg = WorldConfig {
         onset: Onset::Bernoulli { p: 0.3 },
         episode_steps: 40,
-        ..WorldConfig::default()
+        ..board()
     };
     let one = rollout(VecWorld::new(cfg, 5, 11, 1).unwrap(), 100);
     let again = rollout(VecWorld::new(cfg, 5, 11, 1).unwrap(), 100);
@@ -189,7 +213,7 @@ fn seeded_worlds_are_deterministic_with_and_without_threads() {
 fn invalid_settings_and_inputs_are_errors() {
     let bad =
         |cfg: WorldConfig| matches!(World::new(cfg, 0), Err(WorldError::InvalidConfig { .. }));
-    let d = WorldConfig::default();
+    let d = board();
     assert!(bad(WorldConfig { grid: 1, ..d }));
     assert!(bad(WorldConfig { cell_px: 0, ..d }));
     assert!(bad(WorldConfig {

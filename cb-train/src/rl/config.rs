@@ -3,8 +3,9 @@
 //! Every field has a default, so a config file names only what it changes.
 //! The defaults are the authors' PPO settings
 //! (`../shared/paper/implementation-facts.md`) scaled to a 2-core machine:
-//! 16 environments instead of 64 to 128, and small networks on the 24 x 24
-//! frames of the default world.
+//! 16 environments instead of 64 to 128, a larger learning rate for the
+//! smaller batches, and small networks on the 24 x 24 frames of the default
+//! world.
 
 use std::path::Path;
 
@@ -27,8 +28,9 @@ pub struct PpoConfig {
     pub epochs: usize,
     /// Minibatches per pass (authors: 4).
     pub minibatches: usize,
-    /// Adam learning rate of the policy (authors: 1e-4 with 8x more data
-    /// per update; 3e-4 here).
+    /// Adam learning rate of the policy (authors: 1e-4 with 8x more data per
+    /// update; here 1e-3: 3e-4 learnt nothing in 300,000 steps, 1e-3 and 2e-3
+    /// both learnt on the default board, 1e-3 with less clipping).
     pub lr: f64,
     /// Surrogate clip range (authors: 0.1).
     pub clip: f32,
@@ -63,7 +65,7 @@ impl Default for PpoConfig {
             rollout: 128,
             epochs: 4,
             minibatches: 4,
-            lr: 3e-4,
+            lr: 1e-3,
             clip: 0.1,
             entropy: 0.001,
             value_coef: 1.0,
@@ -84,7 +86,8 @@ impl Default for PpoConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BonusConfig {
-    /// Adam learning rate of the exploration model.
+    /// Adam learning rate of the exploration model (the policy's, as the
+    /// authors train both with one optimiser).
     pub lr: f64,
     /// Share of each PPO minibatch the exploration model trains on (RND's
     /// 0.25: over 4 epochs, each rollout is seen about once).
@@ -104,7 +107,7 @@ pub struct BonusConfig {
 impl Default for BonusConfig {
     fn default() -> Self {
         Self {
-            lr: 3e-4,
+            lr: 1e-3,
             proportion: 0.25,
             beta: crate::loss::DEFAULT_BETA,
             latent: 64,
@@ -112,7 +115,7 @@ impl Default for BonusConfig {
             clip: 5.0,
             simhash: SimHashConfig {
                 bits: 64,
-                cell: 3,
+                cell: 4,
                 bins: 8,
                 beta: 1.0,
             },

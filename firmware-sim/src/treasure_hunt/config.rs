@@ -69,7 +69,8 @@ pub enum Onset {
     /// The paper's location condition: the agent is within `radius` cells
     /// (Chebyshev distance) of any corner cell.
     Location {
-        /// Distance to a corner (default 1: a 2 x 2 block at each corner).
+        /// Distance to a corner (default 0: the corner cell itself; 1 adds
+        /// the 2 x 2 block at each corner).
         radius: u32,
     },
     /// Independently on each frame with probability `p`.
@@ -82,8 +83,9 @@ pub enum Onset {
 impl Onset {
     /// The movement condition with its default `still_steps = 3`.
     pub const MOVEMENT: Onset = Onset::Movement { still_steps: 3 };
-    /// The location condition with its default `radius = 1`.
-    pub const LOCATION: Onset = Onset::Location { radius: 1 };
+    /// The location condition with its default `radius = 0`: the four
+    /// corner cells (4 of the default board's 36).
+    pub const LOCATION: Onset = Onset::Location { radius: 0 };
 
     /// A short name for files and tables: `none`, `movement`, `location`,
     /// `bernoulli`.
@@ -107,7 +109,7 @@ pub struct BoxDistraction {
     pub min_boxes: u32,
     /// Most boxes on a distracted frame (default 4).
     pub max_boxes: u32,
-    /// Side of a box in pixels (default 6, two cells).
+    /// Side of a box in pixels (default 6, one and a half cells).
     pub size_px: u32,
     /// Standard deviation of the pixel noise (default 0.3, the paper's).
     pub std: f32,
@@ -129,9 +131,9 @@ impl Default for BoxDistraction {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WorldConfig {
-    /// Cells per side of the square board (default 8).
+    /// Cells per side of the square board (default 6).
     pub grid: u32,
-    /// Pixels per cell side (default 3, so a 24 x 24 image).
+    /// Pixels per cell side (default 4, so a 24 x 24 image).
     pub cell_px: u32,
     /// The item is drawn while the agent's cell is within this Euclidean
     /// distance, in cells, of the item's cell (default 2.0).
@@ -147,8 +149,8 @@ pub struct WorldConfig {
 impl Default for WorldConfig {
     fn default() -> Self {
         Self {
-            grid: 8,
-            cell_px: 3,
+            grid: 6,
+            cell_px: 4,
             visibility: 2.0,
             episode_steps: 3000,
             onset: Onset::None,

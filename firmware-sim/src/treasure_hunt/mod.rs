@@ -2,8 +2,9 @@
 //! distraction and its onset conditions.
 //!
 //! The agent moves on a `grid x grid` board rendered as one greyscale image of
-//! `grid * cell_px` pixels a side (defaults: 8 x 8 cells of 3 x 3 pixels, a
-//! 24 x 24 image). It is drawn as a disc (value 1.0); the item as a triangle
+//! `grid * cell_px` pixels a side (defaults: 6 x 6 cells of 4 x 4 pixels, a
+//! 24 x 24 image; an 8 x 8 board did not learn within 150,000 steps even with
+//! the item always visible, a 6 x 6 one did). It is drawn as a disc (value 1.0); the item as a triangle
 //! (value 0.6) that is drawn only while the agent is within
 //! [`WorldConfig::visibility`] cells of it. Taking the item gives +1 and a new
 //! item appears on a random free cell; an episode lasts
