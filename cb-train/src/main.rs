@@ -111,9 +111,12 @@ enum Command {
         /// TOML settings (defaults for anything not given).
         #[arg(long)]
         config: Option<PathBuf>,
-        /// PPO updates timed per method (after one warm-up update).
+        /// PPO updates timed per method and round (after one warm-up update).
         #[arg(long, default_value_t = 6)]
         updates: usize,
+        /// Rounds; each runs every method once, in a rotated order.
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
         /// Folder for the timed runs and `bench.json`.
         #[arg(long, default_value = "out/treasure-hunt-bench")]
         out: PathBuf,
@@ -445,6 +448,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::TreasureHuntBench {
             config,
             updates,
+            rounds,
             out,
         } => {
             let cfg = rl_config(config.as_deref())?;
@@ -452,14 +456,23 @@ fn run(cli: Cli) -> Result<()> {
                 &cfg,
                 &cb_train::rl::exploration::Method::ALL,
                 updates,
+                rounds,
                 &out.join("runs"),
             )?;
-            println!("| method | steps/s | time per step vs PPO alone |");
-            println!("| --- | ---: | ---: |");
+            println!(
+                "| method | steps/s (median of rounds) | rounds | vs PPO alone (across runs) | \
+                 update / (update - bonus) (within runs) |"
+            );
+            println!("| --- | ---: | --- | ---: | ---: |");
             for s in &speeds {
+                let r: Vec<String> = s.rounds.iter().map(|v| format!("{v:.0}")).collect();
                 println!(
-                    "| {} | {:.0} | {:.2}x |",
-                    s.method, s.steps_per_sec, s.overhead
+                    "| {} | {:.0} | {} | {:.2}x | {:.2}x |",
+                    s.method,
+                    s.steps_per_sec,
+                    r.join(", "),
+                    s.overhead,
+                    s.overhead_within
                 );
             }
             cb_train::rl::ppo::write_json(&out.join("bench.json"), &speeds)?;

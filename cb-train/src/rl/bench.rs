@@ -16,12 +16,19 @@ use crate::rl::ppo::{self, RunSpec};
 pub struct Speed {
     /// Method name.
     pub method: String,
-    /// Updates timed (the first, a warm-up, is left out).
+    /// Updates timed per round (the first of each run, a warm-up, is left out).
     pub updates: usize,
-    /// Median steps per second over the timed updates.
+    /// Median over rounds of each round's median steps per second.
     pub steps_per_sec: f64,
-    /// Seconds per step relative to PPO alone (1.0 for `none`).
+    /// Each round's median steps per second.
+    pub rounds: Vec<f64>,
+    /// Seconds per step relative to PPO alone (1.0 for `none`), from the
+    /// medians of separate runs: exposed to machine noise between runs.
     pub overhead: f64,
+    /// Within the method's own updates, `update time / (update time - time
+    /// in the exploration model)`: the same ratio measured inside each
+    /// update, immune to noise between runs (median over rounds).
+    pub overhead_within: f64,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -33,43 +40,70 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Time `updates + 1` PPO updates of every method in `methods` (PPO alone
-/// first) on the location onset; run folders go under `scratch`.
+/// Time `updates + 1` PPO updates of PPO alone and of every method in
+/// `methods`, in `rounds` rounds whose order rotates (so no method always
+/// runs first, on a cold machine, or last), on the location onset; run
+/// folders go under `scratch`.
 pub fn bench(
     cfg: &RlConfig,
     methods: &[Method],
     updates: usize,
+    rounds: usize,
     scratch: &Path,
 ) -> Result<Vec<Speed>, TrainError> {
-    if updates == 0 {
-        return Err(TrainError::Config("bench needs at least one update".into()));
+    if updates == 0 || rounds == 0 {
+        return Err(TrainError::Config(
+            "bench needs at least one update and one round".into(),
+        ));
     }
     let mut cfg = cfg.clone();
     cfg.ppo.total_steps = ((updates + 1) * cfg.ppo.envs * cfg.ppo.rollout) as u64;
     cfg.ppo.obs_norm_steps = cfg.ppo.obs_norm_steps.min(10);
     let mut order = vec![Method::None];
     order.extend(methods.iter().copied().filter(|&m| m != Method::None));
-    let mut out = Vec::new();
-    let mut base = f64::NAN;
-    for m in order {
-        let spec = RunSpec {
-            method: m,
-            onset: Onset::LOCATION,
-            seed: 0,
-            out: scratch.join(m.name()),
-            progress: false,
-        };
-        let (_, rows) = ppo::run(&cfg, &spec)?;
-        let sps = median(rows.iter().skip(1).map(|r| r.steps_per_sec).collect());
-        if m == Method::None {
-            base = sps;
+    let mut per_round: Vec<Vec<f64>> = vec![Vec::new(); order.len()];
+    let mut within: Vec<Vec<f64>> = vec![Vec::new(); order.len()];
+    for round in 0..rounds {
+        for k in 0..order.len() {
+            let i = (k + round) % order.len();
+            let m = order[i];
+            let spec = RunSpec {
+                method: m,
+                onset: Onset::LOCATION,
+                seed: 0,
+                out: scratch.join(m.name()),
+                progress: false,
+            };
+            let (_, rows) = ppo::run(&cfg, &spec)?;
+            per_round[i].push(median(
+                rows.iter().skip(1).map(|r| r.steps_per_sec).collect(),
+            ));
+            within[i].push(median(
+                rows.iter()
+                    .skip(1)
+                    .map(|r| {
+                        let total = (cfg.ppo.envs * cfg.ppo.rollout) as f64 / r.steps_per_sec;
+                        total / (total - r.bonus_seconds)
+                    })
+                    .collect(),
+            ));
         }
-        out.push(Speed {
-            method: m.name().into(),
-            updates,
-            steps_per_sec: sps,
-            overhead: base / sps,
-        });
     }
-    Ok(out)
+    let base = median(per_round[0].clone());
+    Ok(order
+        .iter()
+        .zip(per_round)
+        .zip(within)
+        .map(|((m, r), w)| {
+            let sps = median(r.clone());
+            Speed {
+                method: m.name().into(),
+                updates,
+                steps_per_sec: sps,
+                rounds: r,
+                overhead: base / sps,
+                overhead_within: median(w),
+            }
+        })
+        .collect())
 }

@@ -55,6 +55,9 @@ pub struct UpdateRow {
     pub seconds: f64,
     /// Environment steps per second of this update (rollout + training).
     pub steps_per_sec: f64,
+    /// Seconds of this update spent scoring and training the exploration
+    /// model (the rest is the rollout and PPO itself).
+    pub bonus_seconds: f64,
     /// Episodes finished so far.
     pub episodes: usize,
     /// Mean extrinsic return of the episodes that ended in this update.
@@ -273,7 +276,9 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             ext_returns: &ext.returns,
             side,
         };
+        let tb = Instant::now();
         let raw_int = explorer.rewards(&rollout)?;
+        let mut bonus_seconds = tb.elapsed().as_secs_f64();
         if raw_int.len() != batch || raw_int.iter().any(|r| !r.is_finite()) {
             return Err(TrainError::Internal("exploration bonus is not finite"));
         }
@@ -335,7 +340,9 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
                 let loss = l.total;
                 let grads = GradientsParams::from_grads(loss.backward(), &net);
                 net = optim.step(p.lr, net, grads);
+                let tb = Instant::now();
                 bl += explorer.train_step(&rollout, &idx[..bonus_take.min(idx.len())])?;
+                bonus_seconds += tb.elapsed().as_secs_f64();
                 count += 1.0;
             }
         }
@@ -361,6 +368,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             env_steps: ((update + 1) * batch) as u64,
             seconds: start.elapsed().as_secs_f64(),
             steps_per_sec: batch as f64 / dt,
+            bonus_seconds,
             episodes,
             episode_return: col(0),
             episode_coverage: col(1),
