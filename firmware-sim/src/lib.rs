@@ -8,4 +8,5 @@
 #![deny(missing_docs)]
 
 pub mod camera;
+pub mod onboard;
 pub mod treasure_hunt;

@@ -40,6 +40,29 @@ enum Command {
         #[arg(long, default_value = "out/demo")]
         out: PathBuf,
     },
+    /// Run Treasure Hunt onboard: a trained policy blob acts, a trained
+    /// compressor blob scores every frame (both in cb-core), telemetry to CSV.
+    /// The blobs are what `cb-train treasure-hunt` writes into each run folder.
+    TreasureHunt {
+        /// Policy blob (`policy.cbnb`).
+        #[arg(long)]
+        policy: PathBuf,
+        /// Compressor blob (`compressor.cbnb` of a CB run).
+        #[arg(long)]
+        compressor: PathBuf,
+        /// Distraction onset: none, movement or location.
+        #[arg(long, default_value = "location")]
+        onset: String,
+        /// Steps to run.
+        #[arg(long, default_value_t = 3000)]
+        steps: usize,
+        /// Seed of the world and the action sampling.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Folder for `telemetry.csv`.
+        #[arg(long, default_value = "out/onboard-treasure-hunt")]
+        out: PathBuf,
+    },
 }
 
 /// Errors are printed as one line with their causes (no backtrace) and exit
@@ -63,7 +86,90 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             out,
         } => demo(blob, frames, p_distract, seed, out),
+        Command::TreasureHunt {
+            policy,
+            compressor,
+            onset,
+            steps,
+            seed,
+            out,
+        } => treasure_hunt(&policy, &compressor, &onset, steps, seed, &out),
     }
+}
+
+fn treasure_hunt(
+    policy: &std::path::Path,
+    compressor: &std::path::Path,
+    onset: &str,
+    steps: usize,
+    seed: u64,
+    out: &std::path::Path,
+) -> Result<()> {
+    use firmware_sim::treasure_hunt::{Onset, WorldConfig};
+    let onset = match onset {
+        "none" => Onset::None,
+        "movement" => Onset::MOVEMENT,
+        "location" => Onset::LOCATION,
+        other => bail!("--onset must be none, movement or location, got {other:?}"),
+    };
+    let read =
+        |p: &std::path::Path| std::fs::read(p).with_context(|| format!("reading {}", p.display()));
+    let (pb, cb) = (read(policy)?, read(compressor)?);
+    let policy = Model::from_bytes(&pb).context("loading the policy blob")?;
+    let compressor = Model::from_bytes(&cb).context("loading the compressor blob")?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let csv_path = out.join("telemetry.csv");
+    let mut csv = csv::Writer::from_path(&csv_path)?;
+    csv.write_record([
+        "step",
+        "action",
+        "reward",
+        "distracted",
+        "bonus",
+        "normalised",
+        "latency_us",
+    ])?;
+    let mut write_err = None;
+    let cfg = WorldConfig {
+        onset,
+        ..WorldConfig::default()
+    };
+    let s = firmware_sim::onboard::run(&policy, &compressor, cfg, steps, seed, &mut |t| {
+        if write_err.is_none() {
+            write_err = csv
+                .write_record([
+                    t.step.to_string(),
+                    t.action.to_string(),
+                    t.reward.to_string(),
+                    u8::from(t.distracted).to_string(),
+                    t.bonus.to_string(),
+                    t.normalised.to_string(),
+                    format!("{:.1}", t.latency_us),
+                ])
+                .err();
+        }
+    })?;
+    if let Some(e) = write_err {
+        return Err(e.into());
+    }
+    csv.flush()?;
+    println!(
+        "steps {}: items {} ({:.1} per 1k), distracted frames {}",
+        s.steps,
+        s.items,
+        f64::from(s.items) * 1000.0 / s.steps.max(1) as f64,
+        s.distracted_frames
+    );
+    println!(
+        "mean KL bonus: clean {:.3} nats, distracted {:.3} nats",
+        s.mean_bonus_clean, s.mean_bonus_distracted
+    );
+    println!(
+        "mean latency per step (policy + compressor + normaliser): {:.1} us",
+        s.mean_latency_us
+    );
+    println!("telemetry: {}", csv_path.display());
+    Ok(())
 }
 
 fn demo(blob: Option<PathBuf>, frames: usize, p: f64, seed: u64, out: PathBuf) -> Result<()> {
