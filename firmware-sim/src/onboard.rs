@@ -88,7 +88,7 @@ pub fn run(
         ));
     }
     let mut world = World::new(cfg, seed)?;
-    let mut rng = StdRng::seed_from_u64(seed ^ 0x0B0A_4D);
+    let mut rng = StdRng::seed_from_u64(seed ^ 0x000B_0A4D);
     let mut policy_scratch = vec![0.0f32; policy.scratch_len()];
     let mut scratch = vec![0.0f32; compressor.scratch_len()];
     let mut normaliser = RewardNormaliser::<1>::new(0.99)?;
