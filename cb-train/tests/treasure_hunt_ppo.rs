@@ -392,3 +392,23 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
     );
     assert!(end > start + 0.15, "P(right) {start} -> {end}");
 }
+
+#[test]
+fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
+    let dir = tempfile::tempdir().unwrap();
+    let speeds = cb_train::rl::bench::bench(&tiny(), &[Method::Cb], 1, 2, dir.path()).unwrap();
+    let names: Vec<&str> = speeds.iter().map(|s| s.method.as_str()).collect();
+    assert_eq!(names, ["none", "cb"]);
+    assert_eq!(speeds[0].overhead, 1.0);
+    assert!(
+        speeds
+            .iter()
+            .all(|s| s.steps_per_sec > 0.0 && s.rounds.len() == 2)
+    );
+    assert!(
+        speeds[1].overhead_within > 1.0,
+        "CB spends time in its model"
+    );
+    assert!((speeds[0].overhead_within - 1.0).abs() < 0.05);
+    assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], 0, 1, dir.path()).is_err());
+}
