@@ -249,6 +249,17 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     let first = experiment::run(&exp, dir.path(), 2, false).unwrap();
     assert_eq!((first.total, first.run_now), (4, 4));
     assert!(first.table.contains("| sim-hash | 2 |"), "{}", first.table);
+    // every table row has as many cells as the header
+    let widths: Vec<usize> = first
+        .table
+        .lines()
+        .filter(|l| l.starts_with('|'))
+        .map(|l| l.matches('|').count())
+        .collect();
+    assert!(
+        widths.len() >= 4 && widths.iter().all(|&w| w == widths[0]),
+        "{widths:?}"
+    );
     assert!(dir.path().join("report.md").exists());
     assert!(dir.path().join("results.csv").exists());
     assert!(dir.path().join("curves-movement.png").exists());

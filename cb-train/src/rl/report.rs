@@ -17,6 +17,8 @@ use crate::rl::ppo::RunSummary;
 #[derive(Debug, Clone, Copy, Deserialize)]
 struct MetricRow {
     env_steps: u64,
+    steps_per_sec: f64,
+    bonus_seconds: f64,
     episode_return: f32,
     int_distracted: f32,
     int_clean: f32,
@@ -30,6 +32,23 @@ fn read_metrics(path: &Path) -> Result<Vec<MetricRow>, TrainError> {
             path: path.into(),
             reason: e.to_string(),
         })
+}
+
+/// Median over updates (the first, a warm-up, left out) of update time /
+/// (update time - time in the exploration model): the bonus's cost measured
+/// inside the run.
+fn within_overhead(rows: &[MetricRow], steps_per_update: f64) -> f32 {
+    let mut v: Vec<f64> = rows
+        .iter()
+        .skip(1)
+        .map(|r| {
+            let total = steps_per_update / r.steps_per_sec;
+            total / (total - r.bonus_seconds)
+        })
+        .filter(|v| v.is_finite())
+        .collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).map_or(f32::NAN, |&m| m as f32)
 }
 
 /// Mean over the last tenth of `rows` of `f` (finite values only).
@@ -95,8 +114,8 @@ pub fn write_all(
     for &onset in &exp.onsets {
         md.push_str(&format!("### Onset: {}\n\n", onset.name()));
         md.push_str(
-            "| method | runs | final return | coverage | time in distraction | items / 1k steps | bonus distracted / clean | steps/s |\n\
-             | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
+            "| method | runs | final return | coverage | time in distraction | items / 1k steps | bonus distracted / clean | steps/s | update / (update - bonus) |\n\
+             | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         );
         let mut series = Vec::new();
         for &method in &exp.methods {
@@ -106,6 +125,7 @@ pub fn write_all(
             let mut items = Vec::new();
             let mut ratio = Vec::new();
             let mut speed = Vec::new();
+            let mut within = Vec::new();
             let mut curves: Vec<Vec<(u64, f32)>> = Vec::new();
             for &seed in &exp.seeds {
                 let Some(s) = summaries.get(&run_name(onset, method, seed)) else {
@@ -119,6 +139,8 @@ pub fn write_all(
                 items.push(s.final_items_per_1k);
                 ratio.push(r);
                 speed.push(s.steps_per_sec as f32);
+                let per_update = (exp.rl.ppo.envs * exp.rl.ppo.rollout) as f64;
+                within.push(within_overhead(&rows, per_update));
                 curves.push(
                     rows.iter()
                         .filter(|r| r.episode_return.is_finite())
@@ -141,7 +163,7 @@ pub fn write_all(
                 .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
             }
             md.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
                 method.name(),
                 ret.len(),
                 pm(mean_sd(&ret), 1),
@@ -150,6 +172,7 @@ pub fn write_all(
                 pm(mean_sd(&items), 2),
                 pm(mean_sd(&ratio), 2),
                 pm(mean_sd(&speed), 0),
+                pm(mean_sd(&within), 2),
             ));
             // The seeds share the configuration, so their episodes end at the
             // same step counts; average the points all seeds reached.
