@@ -193,6 +193,9 @@ struct TreasureHuntArgs {
     /// Override: environment steps per run.
     #[arg(long)]
     steps: Option<u64>,
+    /// Train nothing: write the report from the runs already finished.
+    #[arg(long)]
+    report_only: bool,
 }
 
 #[derive(clap::Args)]
@@ -527,7 +530,11 @@ fn treasure_hunt(args: TreasureHuntArgs) -> Result<()> {
     let out = args
         .out
         .unwrap_or_else(|| PathBuf::from(format!("out/treasure-hunt/{mode}")));
-    let outcome = experiment::run(&exp, &out, args.jobs, true)?;
+    let outcome = if args.report_only {
+        experiment::report_only(&exp, &out)?
+    } else {
+        experiment::run(&exp, &out, args.jobs, true)?
+    };
     println!(
         "{} of {} runs done ({} now, {:.0} s wall)",
         outcome.summaries.len(),

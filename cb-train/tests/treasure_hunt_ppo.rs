@@ -263,6 +263,9 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     assert!(dir.path().join("report.md").exists());
     assert!(dir.path().join("results.csv").exists());
     assert!(dir.path().join("curves-movement.png").exists());
+    let listed = experiment::report_only(&exp, dir.path()).unwrap();
+    assert_eq!((listed.run_now, listed.summaries.len()), (0, 4));
+    assert!(experiment::report_only(&exp, &dir.path().join("nothing")).is_err());
     let second = experiment::run(&exp, dir.path(), 2, false).unwrap();
     assert_eq!(second.run_now, 0, "finished runs are skipped");
     std::fs::remove_dir_all(dir.path().join("runs/movement-none-s1")).unwrap();

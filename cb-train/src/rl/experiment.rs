@@ -226,14 +226,7 @@ pub fn run(
         return Err(e);
     }
     let seconds = t0.elapsed().as_secs_f64();
-    let summaries: BTreeMap<String, RunSummary> = runs
-        .iter()
-        .filter_map(|&(o, m, s)| {
-            let name = run_name(o, m, s);
-            read_summary(&out.join("runs").join(&name)).map(|r| (name, r))
-        })
-        .collect();
-    let table = super::report::write_all(exp, out, &summaries)?;
+    let (summaries, table) = report_finished(exp, out)?;
     if !pending.is_empty() {
         let log = out.join("invocations.csv");
         let new = !log.exists();
@@ -255,6 +248,44 @@ pub fn run(
         total: runs.len(),
         run_now: pending.len(),
         seconds,
+        summaries,
+        table,
+    })
+}
+
+/// Summaries of the finished runs of `exp` under `out`, and the report
+/// written from them.
+fn report_finished(
+    exp: &ExperimentConfig,
+    out: &Path,
+) -> Result<(BTreeMap<String, RunSummary>, String), TrainError> {
+    let summaries: BTreeMap<String, RunSummary> = exp
+        .runs()
+        .iter()
+        .filter_map(|&(o, m, s)| {
+            let name = run_name(o, m, s);
+            read_summary(&out.join("runs").join(&name)).map(|r| (name, r))
+        })
+        .collect();
+    let table = super::report::write_all(exp, out, &summaries)?;
+    Ok((summaries, table))
+}
+
+/// Write the report from the runs already finished under `out`, training
+/// nothing (for a partial experiment, or while another process trains).
+pub fn report_only(exp: &ExperimentConfig, out: &Path) -> Result<Outcome, TrainError> {
+    exp.validate()?;
+    if !out.join("runs").is_dir() {
+        return Err(TrainError::Config(format!(
+            "{} holds no runs to report",
+            out.display()
+        )));
+    }
+    let (summaries, table) = report_finished(exp, out)?;
+    Ok(Outcome {
+        total: exp.runs().len(),
+        run_now: 0,
+        seconds: 0.0,
         summaries,
         table,
     })
