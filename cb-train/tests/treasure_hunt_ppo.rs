@@ -426,3 +426,53 @@ fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
     assert!((speeds[0].overhead_within - 1.0).abs() < 0.05);
     assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], 0, 1, dir.path()).is_err());
 }
+
+#[test]
+fn settings_saved_before_a_key_existed_still_match_the_defaults() {
+    // an experiment.json written before `bonus.normalise_target` existed must
+    // still compare equal, so its finished runs are resumed, not refused
+    let mut v = serde_json::to_value(RlConfig::default()).unwrap();
+    v["bonus"]
+        .as_object_mut()
+        .unwrap()
+        .remove("normalise_target");
+    let old: RlConfig = serde_json::from_value(v).unwrap();
+    assert_eq!(old, RlConfig::default());
+}
+
+#[test]
+fn a_normalised_cb_target_makes_training_blind_to_the_return_scale() {
+    let side = tiny().world.image_side();
+    let r = rollout(&tiny());
+    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
+    stats.update(&r.obs);
+    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    let scaled = Rollout {
+        obs: r.obs.clone(),
+        next: r.next.clone(),
+        actions: r.actions.clone(),
+        returns: r.returns.iter().map(|y| 100.0 * y + 7.0).collect(),
+    };
+    let all: Vec<usize> = (0..16).collect();
+    let losses = |normalise: bool, ro: &Rollout| {
+        let mut cfg = tiny();
+        cfg.bonus.normalise_target = normalise;
+        let b = batch(ro, &norm, &next_norm, side);
+        let mut m = Method::Cb.build(&cfg, 1).unwrap();
+        (0..5)
+            .map(|_| {
+                m.rewards(&b).unwrap();
+                m.train_step(&b, &all).unwrap()
+            })
+            .collect::<Vec<f32>>()
+    };
+    let (a, b) = (losses(true, &r), losses(true, &scaled));
+    for (x, y) in a.iter().zip(&b) {
+        assert!((x - y).abs() <= 1e-3 * x.abs().max(1.0), "{a:?} vs {b:?}");
+    }
+    let (raw_a, raw_b) = (losses(false, &r), losses(false, &scaled));
+    assert!(
+        raw_b[0] > 100.0 * raw_a[0],
+        "raw targets: {raw_a:?} vs {raw_b:?}"
+    );
+}

@@ -102,6 +102,10 @@ pub struct BonusConfig {
     pub clip: f32,
     /// SimHash's code and features.
     pub simhash: SimHashConfig,
+    /// Train CB on `(R - mean) / std` of the extrinsic returns seen so far
+    /// instead of the raw return `R` (the authors use the raw return; with
+    /// returns of ~100 the squared error dwarfs `beta * KL`).
+    pub normalise_target: bool,
 }
 
 impl Default for BonusConfig {
@@ -119,6 +123,7 @@ impl Default for BonusConfig {
                 bins: 8,
                 beta: 1.0,
             },
+            normalise_target: false,
         }
     }
 }

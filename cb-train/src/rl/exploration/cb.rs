@@ -31,6 +31,8 @@ pub struct CbBonus {
     latent: usize,
     clip: f32,
     rng: StdRng,
+    /// Statistics of the extrinsic returns, when the target is normalised.
+    target_stats: Option<cb_core::normalise::RunningMeanStd>,
 }
 
 impl CbBonus {
@@ -53,6 +55,10 @@ impl CbBonus {
             latent: usize::from(cfg.bonus.latent),
             clip: cfg.bonus.clip,
             rng: StdRng::seed_from_u64(seed ^ 0xCB_5EED),
+            target_stats: cfg
+                .bonus
+                .normalise_target
+                .then(cb_core::normalise::RunningMeanStd::new),
         })
     }
 }
@@ -63,6 +69,9 @@ impl Exploration for CbBonus {
     }
 
     fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        if let Some(stats) = &mut self.target_stats {
+            stats.update(batch.ext_returns);
+        }
         let net = self.net.valid();
         let kl = self.kl;
         map_chunks(batch, batch.next_norm, |x| {
@@ -82,7 +91,14 @@ impl Exploration for CbBonus {
         // (x_t, its extrinsic lambda-return): the same function p(Z|x) then
         // scores x_{t+1}.
         let x = batch.frames_tensor(batch.obs_norm, idx, &device);
-        let y: Vec<f32> = idx.iter().map(|&i| batch.ext_returns[i]).collect();
+        let (mean, std) = match &self.target_stats {
+            Some(s) if s.std() > 0.0 => (s.mean() as f32, s.std() as f32),
+            _ => (0.0, 1.0),
+        };
+        let y: Vec<f32> = idx
+            .iter()
+            .map(|&i| (batch.ext_returns[i] - mean) / std)
+            .collect();
         let y = Tensor::<2>::from_data(TensorData::new(y, [idx.len(), 1]), &device);
         let eps: Vec<f32> = (0..idx.len() * self.latent)
             .map(|_| StandardNormal.sample(&mut self.rng))
