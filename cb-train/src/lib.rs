@@ -21,5 +21,6 @@ pub mod plot;
 pub mod quant_export;
 pub mod rl;
 pub mod train;
+pub mod workers;
 
 pub use error::TrainError;

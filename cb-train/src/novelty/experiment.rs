@@ -11,8 +11,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use cb_core::blob::Preprocess;
@@ -674,43 +672,16 @@ pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<report::Summary, Tr
     } else {
         ProgressBar::hidden()
     };
-    let next = AtomicUsize::new(0);
-    let failed = AtomicBool::new(false);
-    let first_error: Mutex<Option<TrainError>> = Mutex::new(None);
-    std::thread::scope(|s| {
-        for _ in 0..opts.jobs.min(pending.len().max(1)) {
-            s.spawn(|| {
-                while !failed.load(Ordering::Relaxed) {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(unit) = pending.get(i) else { break };
-                    let result = run_unit(cfg, &data, unit).and_then(|r| {
-                        write_json(&cells.join(format!("{}.json", unit.key())), &r)?;
-                        Ok(r)
-                    });
-                    match result {
-                        Ok(r) => {
-                            bar.set_message(format!("last {} {:.1}s", unit.key(), r.seconds));
-                            bar.inc(1);
-                        }
-                        Err(e) => {
-                            failed.store(true, Ordering::Relaxed);
-                            let mut slot = first_error
-                                .lock()
-                                .unwrap_or_else(std::sync::PoisonError::into_inner);
-                            slot.get_or_insert(e);
-                        }
-                    }
-                }
-            });
-        }
-    });
+    crate::workers::for_each(pending.len(), opts.jobs, |i| {
+        let unit = &pending[i];
+        let r = run_unit(cfg, &data, unit)?;
+        write_json(&cells.join(format!("{}.json", unit.key())), &r)?;
+        bar.set_message(format!("last {} {:.1}s", unit.key(), r.seconds));
+        bar.inc(1);
+        Ok::<(), TrainError>(())
+    })
+    .inspect_err(|_| bar.finish_and_clear())?;
     bar.finish_and_clear();
-    if let Some(e) = first_error
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-    {
-        return Err(e);
-    }
     let run_seconds = t0.elapsed().as_secs_f64();
     if !pending.is_empty() {
         log_invocation(&opts.out, pending.len(), run_seconds, opts.jobs)?;

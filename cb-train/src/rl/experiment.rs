@@ -4,8 +4,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::Instant;
 
 use firmware_sim::treasure_hunt::Onset;
@@ -179,52 +177,27 @@ pub fn run(
         ProgressBar::hidden()
     };
     let t0 = Instant::now();
-    let next = AtomicUsize::new(0);
-    let failed = AtomicBool::new(false);
-    let first_error: Mutex<Option<TrainError>> = Mutex::new(None);
-    std::thread::scope(|s| {
-        for _ in 0..jobs.min(pending.len().max(1)) {
-            s.spawn(|| {
-                while !failed.load(Ordering::Relaxed) {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    let Some(&(onset, method, seed)) = pending.get(i) else {
-                        break;
-                    };
-                    let name = run_name(onset, method, seed);
-                    let spec = RunSpec {
-                        method,
-                        onset,
-                        seed,
-                        out: out.join("runs").join(&name),
-                        progress: progress && jobs == 1,
-                    };
-                    match ppo::run(&exp.rl, &spec) {
-                        Ok((summary, _)) => {
-                            bar.set_message(format!(
-                                "last {name}: return {:.1}, {:.0} steps/s",
-                                summary.final_return, summary.steps_per_sec
-                            ));
-                            bar.inc(1);
-                        }
-                        Err(e) => {
-                            failed.store(true, Ordering::Relaxed);
-                            let mut slot = first_error
-                                .lock()
-                                .unwrap_or_else(std::sync::PoisonError::into_inner);
-                            slot.get_or_insert(TrainError::Config(format!("run {name}: {e}")));
-                        }
-                    }
-                }
-            });
-        }
-    });
+    crate::workers::for_each(pending.len(), jobs, |i| {
+        let (onset, method, seed) = pending[i];
+        let name = run_name(onset, method, seed);
+        let spec = RunSpec {
+            method,
+            onset,
+            seed,
+            out: out.join("runs").join(&name),
+            progress: progress && jobs == 1,
+        };
+        let (summary, _) =
+            ppo::run(&exp.rl, &spec).map_err(|e| TrainError::Config(format!("run {name}: {e}")))?;
+        bar.set_message(format!(
+            "last {name}: return {:.1}, {:.0} steps/s",
+            summary.final_return, summary.steps_per_sec
+        ));
+        bar.inc(1);
+        Ok::<(), TrainError>(())
+    })
+    .inspect_err(|_| bar.finish_and_clear())?;
     bar.finish_and_clear();
-    if let Some(e) = first_error
-        .into_inner()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
-    {
-        return Err(e);
-    }
     let seconds = t0.elapsed().as_secs_f64();
     let (summaries, table) = report_finished(exp, out)?;
     if !pending.is_empty() {
