@@ -13,7 +13,8 @@ use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
 
-fn values<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, TrainError> {
+/// A tensor's values as f32 (an error if its element type is not f32).
+pub(crate) fn values<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, TrainError> {
     t.into_data()
         .try_into_vec::<f32>()
         .map_err(|_| TrainError::Internal("parameter is not f32"))

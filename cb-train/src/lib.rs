@@ -12,6 +12,7 @@ pub mod checkpoint;
 pub mod data;
 pub mod error;
 pub mod export;
+pub mod json_file;
 pub mod loss;
 pub mod model;
 pub mod novelty;

@@ -478,7 +478,7 @@ fn run(cli: Cli) -> Result<()> {
                     s.overhead_within
                 );
             }
-            cb_train::rl::ppo::write_json(&out.join("bench.json"), &speeds)?;
+            cb_train::json_file::write_json(&out.join("bench.json"), &speeds)?;
             println!("written: {}", out.join("bench.json").display());
         }
         Command::Data {

@@ -106,7 +106,7 @@ pub fn run(
                 Action::COUNT
             )));
         }
-        let action = sample(logits, &mut rng);
+        let (action, _) = sample_action(logits, &mut rng);
         let info = world.step(Action::from_index(action)?);
         let bonus = compressor.posterior(world.frame(), &mut scratch)?.bonus;
         normaliser.observe(&[bonus])?;
@@ -138,16 +138,22 @@ pub fn run(
     })
 }
 
-/// Sample an index from softmax(`logits`).
-fn sample(logits: &[f32], rng: &mut StdRng) -> usize {
+/// Sample an action index from softmax(`logits`); returns it and its log
+/// probability. The trainer's rollouts and the onboard loop both sample with
+/// this, so a policy behaves the same in both.
+pub fn sample_action(logits: &[f32], rng: &mut impl Rng) -> (usize, f32) {
     let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let weights: Vec<f64> = logits.iter().map(|&l| f64::from(l - max).exp()).collect();
-    let mut u = rng.random::<f64>() * weights.iter().sum::<f64>();
-    for (i, w) in weights.iter().enumerate() {
-        if u < *w {
-            return i;
+    let exp: Vec<f64> = logits.iter().map(|&l| f64::from(l - max).exp()).collect();
+    let total: f64 = exp.iter().sum();
+    let mut u = rng.random::<f64>() * total;
+    let mut action = exp.len().saturating_sub(1);
+    for (i, &e) in exp.iter().enumerate() {
+        if u < e {
+            action = i;
+            break;
         }
-        u -= w;
+        u -= e;
     }
-    weights.len().saturating_sub(1)
+    let p = exp.get(action).map_or(0.0, |e| e / total);
+    (action, p.ln() as f32)
 }

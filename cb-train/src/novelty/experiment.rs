@@ -22,6 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::data::idx::{self, Dataset};
 use crate::error::TrainError;
 use crate::export;
+use crate::json_file::write_json;
 use crate::novelty::distraction::{self, Distraction, DonorPool, Geometry};
 use crate::novelty::report;
 use crate::novelty::rnd;
@@ -564,14 +565,6 @@ pub fn run_unit(
         scores,
         seconds: t0.elapsed().as_secs_f64(),
     })
-}
-
-fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
-    let text = serde_json::to_string_pretty(value)
-        .map_err(|_| TrainError::Internal("serialising a result"))?;
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text).map_err(|e| TrainError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
 }
 
 /// Append one line per computing invocation to `runs.csv` (cells computed,

@@ -44,7 +44,8 @@ pub struct RndTrained {
     pub log: Vec<f32>,
 }
 
-fn head(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+/// The output of the linear head in the value slot (RND's outputs).
+pub(crate) fn head(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
     let f = net.features(x);
     net.value
         .as_ref()
@@ -66,10 +67,7 @@ fn target_outputs(
             TensorData::new(chunk.to_vec(), [chunk.len() / len, c, h, w]),
             &device,
         );
-        let y = head(target, x)?
-            .into_data()
-            .try_into_vec::<f32>()
-            .map_err(|_| TrainError::Internal("RND target output is not f32"))?;
+        let y = crate::export::values(head(target, x)?)?;
         out.extend_from_slice(&y);
     }
     Ok(out)

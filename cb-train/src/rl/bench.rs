@@ -31,13 +31,21 @@ pub struct Speed {
     pub overhead_within: f64,
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// Median of `v` (NaN when empty).
+pub fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     match v.len() {
         0 => f64::NAN,
         n if n % 2 == 1 => v[n / 2],
         n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
     }
+}
+
+/// `update time / (update time - time in the exploration model)` of one
+/// update of `steps` environment steps: the bonus's cost inside the run.
+pub fn within_overhead(steps: f64, steps_per_sec: f64, bonus_seconds: f64) -> f64 {
+    let total = steps / steps_per_sec;
+    total / (total - bonus_seconds)
 }
 
 /// Time `updates + 1` PPO updates of PPO alone and of every method in
@@ -82,8 +90,8 @@ pub fn bench(
                 rows.iter()
                     .skip(1)
                     .map(|r| {
-                        let total = (cfg.ppo.envs * cfg.ppo.rollout) as f64 / r.steps_per_sec;
-                        total / (total - r.bonus_seconds)
+                        let steps = (cfg.ppo.envs * cfg.ppo.rollout) as f64;
+                        within_overhead(steps, r.steps_per_sec, r.bonus_seconds)
                     })
                     .collect(),
             ));

@@ -11,9 +11,10 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
+use crate::json_file::write_json;
 use crate::rl::config::RlConfig;
 use crate::rl::exploration::Method;
-use crate::rl::ppo::{self, RunSpec, RunSummary, write_json};
+use crate::rl::ppo::{self, RunSpec, RunSummary};
 
 /// The experiment's grid and the run settings shared by every cell.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -160,7 +161,7 @@ pub fn run(
     let runs = exp.runs();
     let pending: Vec<(Onset, Method, u64)> = runs
         .iter()
-        .filter(|(o, m, s)| read_summary(&out.join("runs").join(run_name(*o, *m, *s))).is_none())
+        .filter(|(o, m, s)| read_summary(&run_dir(out, *o, *m, *s)).is_none())
         .copied()
         .collect();
     let bar = if progress {
@@ -184,7 +185,7 @@ pub fn run(
             method,
             onset,
             seed,
-            out: out.join("runs").join(&name),
+            out: run_dir(out, onset, method, seed),
             progress: progress && jobs == 1,
         };
         let (summary, _) =
@@ -236,8 +237,7 @@ fn report_finished(
         .runs()
         .iter()
         .filter_map(|&(o, m, s)| {
-            let name = run_name(o, m, s);
-            read_summary(&out.join("runs").join(&name)).map(|r| (name, r))
+            read_summary(&run_dir(out, o, m, s)).map(|r| (run_name(o, m, s), r))
         })
         .collect();
     let table = super::report::write_all(exp, out, &summaries)?;

@@ -44,22 +44,9 @@ pub fn forward(net: &CbNet, x: Tensor<4>) -> Result<Outputs, TrainError> {
 }
 
 /// Sample an action from one row of logits; returns the action and its log
-/// probability under the softmax.
+/// probability under the softmax (the onboard loop's sampler, shared).
 pub fn sample(logits: &[f32], rng: &mut impl Rng) -> (usize, f32) {
-    let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let exp: Vec<f64> = logits.iter().map(|&l| f64::from(l - max).exp()).collect();
-    let total: f64 = exp.iter().sum();
-    let mut u = rng.random::<f64>() * total;
-    let mut action = exp.len().saturating_sub(1);
-    for (i, &e) in exp.iter().enumerate() {
-        if u < e {
-            action = i;
-            break;
-        }
-        u -= e;
-    }
-    let logp = (exp[action] / total).ln() as f32;
-    (action, logp)
+    firmware_sim::onboard::sample_action(logits, rng)
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 //! (one row per update), `summary.json`, `checkpoint/` (policy network and
 //! Adam state), and cb-core blobs `policy.cbnb` plus the exploration model's.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
@@ -18,6 +18,7 @@ use rand::{Rng, SeedableRng, rngs::StdRng};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
+use crate::json_file::write_json;
 use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;
 use crate::rl::exploration::{Batch, Exploration, Method};
@@ -203,8 +204,11 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     for update in 0..updates {
         let t0 = Instant::now();
         let net_inf = net.valid();
-        let mut obs_buf = Vec::with_capacity(batch * len);
-        let mut next_buf = Vec::with_capacity(batch * len);
+        // Frames x_0 .. x_T of every world, time-major: the rollout's x_t are
+        // the first T, its x_{t+1} the last T (a world's frame after an
+        // episode end is the next episode's first, in both roles).
+        let mut frames = Vec::with_capacity((batch + n) * len);
+        frames.extend_from_slice(&obs);
         let (mut actions, mut logp_old) = (Vec::with_capacity(batch), Vec::with_capacity(batch));
         let (mut v_ext, mut v_int) = (Vec::with_capacity(batch), Vec::with_capacity(batch));
         let (mut r_ext, mut dones, mut distracted) = (
@@ -239,8 +243,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
                 }
             }
             actions.extend_from_slice(&step_actions);
-            obs_buf.extend_from_slice(&obs);
-            next_buf.extend_from_slice(&next);
+            frames.extend_from_slice(&next);
             std::mem::swap(&mut obs, &mut next);
         }
         let x = Tensor::<4>::from_data(TensorData::new(obs.clone(), [n, 1, side, side]), &infer);
@@ -259,19 +262,22 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             p.gamma_ext,
             p.lambda,
         );
-        let (obs_norm, next_norm) = if explorer.uses_normalised() {
-            (
-                stats.normalise(&obs_buf, cfg.bonus.clip),
-                stats.normalise(&next_buf, cfg.bonus.clip),
-            )
+        let (obs_buf, next_buf) = (&frames[..batch * len], &frames[n * len..]);
+        let normalised = if explorer.uses_normalised() {
+            stats.normalise(&frames, cfg.bonus.clip)
         } else {
-            (Vec::new(), Vec::new())
+            Vec::new()
+        };
+        let (obs_norm, next_norm): (&[f32], &[f32]) = if normalised.is_empty() {
+            (&[], &[])
+        } else {
+            (&normalised[..batch * len], &normalised[n * len..])
         };
         let rollout = Batch {
-            obs: &obs_buf,
-            next_obs: &next_buf,
-            obs_norm: &obs_norm,
-            next_norm: &next_norm,
+            obs: obs_buf,
+            next_obs: next_buf,
+            obs_norm,
+            next_norm,
             actions: &actions,
             ext_returns: &ext.returns,
             side,
@@ -283,7 +289,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             return Err(TrainError::Internal("exploration bonus is not finite"));
         }
         if explorer.uses_normalised() {
-            stats.update(&next_buf);
+            stats.update(next_buf);
         }
         let mut r_int = raw_int.clone();
         let int_scale = scaler.scale(&mut r_int);
@@ -320,7 +326,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
                     normalise(&mut a);
                 }
                 let mb_data = Minibatch {
-                    frames: rollout.frames(&obs_buf, idx),
+                    frames: rollout.frames(obs_buf, idx),
                     side,
                     actions: idx.iter().map(|&i| actions[i]).collect(),
                     logp_old: pick(&logp_old),
@@ -454,13 +460,4 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     };
     write_json(&out.join("summary.json"), &summary)?;
     Ok((summary, rows))
-}
-
-/// Write `value` as pretty JSON, atomically (temporary file, then rename).
-pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
-    let text = serde_json::to_string_pretty(value)
-        .map_err(|e| TrainError::io(path, std::io::Error::other(e)))?;
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text).map_err(|e| TrainError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
 }

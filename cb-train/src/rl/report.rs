@@ -10,6 +10,7 @@ use serde::Deserialize;
 
 use crate::error::TrainError;
 use crate::plot::{Series, line_chart};
+use crate::rl::bench;
 use crate::rl::experiment::{ExperimentConfig, mean_sd, run_dir, run_name};
 use crate::rl::ppo::RunSummary;
 
@@ -38,17 +39,13 @@ fn read_metrics(path: &Path) -> Result<Vec<MetricRow>, TrainError> {
 /// (update time - time in the exploration model): the bonus's cost measured
 /// inside the run.
 fn within_overhead(rows: &[MetricRow], steps_per_update: f64) -> f32 {
-    let mut v: Vec<f64> = rows
+    let v: Vec<f64> = rows
         .iter()
         .skip(1)
-        .map(|r| {
-            let total = steps_per_update / r.steps_per_sec;
-            total / (total - r.bonus_seconds)
-        })
+        .map(|r| bench::within_overhead(steps_per_update, r.steps_per_sec, r.bonus_seconds))
         .filter(|v| v.is_finite())
         .collect();
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).map_or(f32::NAN, |&m| m as f32)
+    bench::median(v) as f32
 }
 
 /// Mean over the last tenth of `rows` of `f` (finite values only).

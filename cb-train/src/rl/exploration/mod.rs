@@ -169,12 +169,7 @@ pub(crate) fn map_chunks(
     Ok(out)
 }
 
-/// A tensor's values as f32.
-pub(crate) fn values<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, TrainError> {
-    t.into_data()
-        .try_into_vec::<f32>()
-        .map_err(|_| TrainError::Internal("tensor is not f32"))
-}
+pub(crate) use crate::export::values;
 
 /// Write one blob file.
 pub(crate) fn write_blob(

@@ -15,16 +15,7 @@ use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;
 use crate::train::{scalar, training_device};
 
-/// The network's single linear head (the value slot holds RND's outputs).
-pub(crate) fn head(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
-    let f = net.features(x);
-    net.value
-        .as_ref()
-        .map(|v| v.forward(f))
-        .ok_or(TrainError::Internal(
-            "feature network without an output head",
-        ))
-}
+pub(crate) use crate::novelty::rnd::head;
 
 /// Heads of a feature network with `outputs` outputs.
 pub(crate) fn feature_heads(outputs: u16) -> Heads {
