@@ -292,6 +292,25 @@ fn the_documented_config_file_is_the_default() {
     );
 }
 
+/// The probe configs under `configs/` load (no misspelt key slips through as
+/// a default) and each changes the defaults.
+#[test]
+fn every_probe_config_file_loads_and_changes_something() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    let mut probes = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("treasure-hunt-") || !name.ends_with(".toml") {
+            continue;
+        }
+        let cfg = RlConfig::from_toml_file(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_ne!(cfg, RlConfig::default(), "{name} changes nothing");
+        probes += 1;
+    }
+    assert!(probes >= 2, "found {probes} probe configs");
+}
+
 /// The surrogate pushes probability towards actions with positive advantage,
 /// the clip stops the push at `1 + clip`, and the value heads fit targets.
 #[test]
