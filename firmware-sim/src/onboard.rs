@@ -140,20 +140,50 @@ pub fn run(
 
 /// Sample an action index from softmax(`logits`); returns it and its log
 /// probability. The trainer's rollouts and the onboard loop both sample with
-/// this, so a policy behaves the same in both.
+/// this, so a policy behaves the same in both. Allocation-free: it runs once
+/// per world per step.
 pub fn sample_action(logits: &[f32], rng: &mut impl Rng) -> (usize, f32) {
     let max = logits.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    let exp: Vec<f64> = logits.iter().map(|&l| f64::from(l - max).exp()).collect();
-    let total: f64 = exp.iter().sum();
+    let weight = |l: f32| f64::from(l - max).exp();
+    let total: f64 = logits.iter().map(|&l| weight(l)).sum();
     let mut u = rng.random::<f64>() * total;
-    let mut action = exp.len().saturating_sub(1);
-    for (i, &e) in exp.iter().enumerate() {
-        if u < e {
-            action = i;
+    let mut chosen = (
+        logits.len().saturating_sub(1),
+        logits.last().map_or(0.0, |&l| weight(l)),
+    );
+    for (i, &l) in logits.iter().enumerate() {
+        let w = weight(l);
+        if u < w {
+            chosen = (i, w);
             break;
         }
-        u -= e;
+        u -= w;
     }
-    let p = exp.get(action).map_or(0.0, |e| e / total);
-    (action, p.ln() as f32)
+    (chosen.0, (chosen.1 / total).ln() as f32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampling_follows_the_softmax() {
+        let logits = [0.0f32, (3.0f32).ln(), f32::NEG_INFINITY, 0.0, 0.0];
+        let mut rng = StdRng::seed_from_u64(3);
+        let mut counts = [0usize; 5];
+        let n = 60_000;
+        for _ in 0..n {
+            let (a, logp) = sample_action(&logits, &mut rng);
+            counts[a] += 1;
+            let want = if a == 1 {
+                (3.0f32 / 6.0).ln()
+            } else {
+                (1.0f32 / 6.0).ln()
+            };
+            assert!((logp - want).abs() < 1e-5);
+        }
+        assert_eq!(counts[2], 0);
+        let share = counts[1] as f64 / n as f64;
+        assert!((share - 0.5).abs() < 0.01, "{share}");
+    }
 }

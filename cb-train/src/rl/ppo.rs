@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
+use firmware_sim::onboard::sample_action;
 use firmware_sim::treasure_hunt::{Onset, StepInfo, VecWorld, WorldConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
@@ -23,7 +24,7 @@ use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;
 use crate::rl::exploration::{Batch, Exploration, Method};
 use crate::rl::gae::{Stream, gae};
-use crate::rl::policy::{self, forward, sample};
+use crate::rl::policy::{self, forward};
 use crate::rl::reward_scale::IntrinsicScaler;
 use crate::rl::surrogate::{Minibatch, normalise};
 use crate::train::{scalar, training_device};
@@ -226,7 +227,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             let values = super::exploration::values(o.values)?;
             let mut step_actions = Vec::with_capacity(n);
             for e in 0..n {
-                let (a, lp) = sample(&logits[e * 5..(e + 1) * 5], &mut rng);
+                let (a, lp) = sample_action(&logits[e * 5..(e + 1) * 5], &mut rng);
                 step_actions.push(a);
                 logp_old.push(lp);
                 v_ext.push(values[e * 2]);
@@ -263,15 +264,12 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             p.lambda,
         );
         let (obs_buf, next_buf) = (&frames[..batch * len], &frames[n * len..]);
-        let normalised = if explorer.uses_normalised() {
-            stats.normalise(&frames, cfg.bonus.clip)
-        } else {
-            Vec::new()
-        };
-        let (obs_norm, next_norm): (&[f32], &[f32]) = if normalised.is_empty() {
-            (&[], &[])
-        } else {
-            (&normalised[..batch * len], &normalised[n * len..])
+        let normalised = explorer
+            .uses_normalised()
+            .then(|| stats.normalise(&frames, cfg.bonus.clip));
+        let (obs_norm, next_norm): (&[f32], &[f32]) = match &normalised {
+            Some(v) => (&v[..batch * len], &v[n * len..]),
+            None => (&[], &[]),
         };
         let rollout = Batch {
             obs: obs_buf,

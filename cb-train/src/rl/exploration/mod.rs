@@ -140,7 +140,9 @@ pub trait Exploration: Send {
     }
 
     /// The raw bonus of every transition of `batch` (before intrinsic-reward
-    /// scaling), scored on `x_{t+1}` as RND and CB do.
+    /// scaling), scored on `x_{t+1}` as RND and CB do. Called once per
+    /// rollout, before the rollout's `train_step`s (CB folds the rollout's
+    /// returns into its target statistics here).
     fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError>;
 
     /// One optimiser step on transitions `idx` of `batch`; returns the loss
