@@ -23,8 +23,9 @@ enum Command {
     /// Train CB on MNIST with one digit made rare, export the compressor, and
     /// check with cb-core that held-out rare digits get a higher bonus.
     NoveltyDemo {
-        /// Folder with the four MNIST IDX files (.gz or raw).
-        #[arg(long, default_value = "../shared/data/mnist")]
+        /// Folder with the four MNIST IDX files (.gz or raw); `data fetch`
+        /// fills the default.
+        #[arg(long, default_value = "data/mnist")]
         data_dir: PathBuf,
         /// Output folder.
         #[arg(long, default_value = "out/novelty-demo")]
@@ -203,7 +204,8 @@ struct NoveltyArgs {
     /// mnist or fashion-mnist (selects the paper's reference numbers too).
     #[arg(long, default_value = "mnist")]
     dataset: String,
-    /// Folder with the four IDX files; defaults to ../shared/data/<dataset>.
+    /// Folder with the four IDX files; defaults to data/<dataset> (filled by
+    /// `data fetch`).
     #[arg(long)]
     data_dir: Option<PathBuf>,
     /// Output folder; defaults to out/novelty/<dataset>-<mode>.
@@ -248,6 +250,18 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// A missing data folder is a one-line error that names the command to fill it.
+fn require_data(dir: &std::path::Path, dataset: &str) -> Result<()> {
+    if dir.is_dir() {
+        return Ok(());
+    }
+    anyhow::bail!(
+        "no {dataset} data at {}: fetch it with `cargo run --release -p cb-train -- data fetch --dataset {dataset} --dir {}` (or pass --data-dir)",
+        dir.display(),
+        dir.display()
+    )
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::NoveltyDemo {
@@ -262,6 +276,7 @@ fn run(cli: Cli) -> Result<()> {
             seed,
             resume,
         } => {
+            require_data(&data_dir, "mnist")?;
             let cfg = novelty_demo::DemoConfig {
                 data_dir,
                 out: out.clone(),
@@ -322,7 +337,7 @@ fn run(cli: Cli) -> Result<()> {
                 Precision::F32 => blob.to_bytes()?,
                 Precision::Int8 => {
                     let data = calibration.context(
-                        "--precision int8 needs --calibration <IDX folder> (e.g. ../shared/data/mnist)",
+                        "--precision int8 needs --calibration <IDX folder> (e.g. data/mnist)",
                     )?;
                     let (bytes, r) = cb_train::quant_export::quantise_and_report(
                         &blob,
@@ -502,7 +517,7 @@ fn rl_config(path: Option<&std::path::Path>) -> Result<cb_train::rl::config::RlC
 
 fn treasure_hunt(args: TreasureHuntArgs) -> Result<()> {
     use cb_train::rl::experiment::{self, ExperimentConfig};
-    use firmware_sim::treasure_hunt::Onset;
+    use treasure_hunt::Onset;
     let rl = rl_config(args.config.as_deref())?;
     let (mut exp, mode) = match args.mode {
         RlMode::Smoke => (ExperimentConfig::smoke(rl), "smoke"),
@@ -586,13 +601,14 @@ fn novelty(args: NoveltyArgs) -> Result<()> {
     let opts = RunOptions {
         data_dir: args
             .data_dir
-            .unwrap_or_else(|| PathBuf::from("../shared/data").join(&args.dataset)),
+            .unwrap_or_else(|| PathBuf::from("data").join(&args.dataset)),
         out: args
             .out
             .unwrap_or_else(|| PathBuf::from(format!("out/novelty/{}-{mode_name}", args.dataset))),
         jobs: args.jobs,
         progress: true,
     };
+    require_data(&opts.data_dir, &args.dataset)?;
     let s = experiment::run(&cfg, &opts)?;
     println!(
         "{}: {} of {} cells done ({} now, {:.0} s wall)",

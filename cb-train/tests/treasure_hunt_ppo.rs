@@ -5,7 +5,7 @@ use cb_train::rl::config::RlConfig;
 use cb_train::rl::experiment::{self, ExperimentConfig};
 use cb_train::rl::exploration::{Batch, Method};
 use cb_train::rl::ppo::{self, RunSpec};
-use firmware_sim::treasure_hunt::{Onset, StepInfo, VecWorld};
+use treasure_hunt::{Onset, StepInfo, VecWorld};
 
 /// A 4 x 4 board of 3-pixel cells (12 x 12 frames), tiny networks, short
 /// rollouts: fast enough for a debug-profile test.

@@ -3,8 +3,8 @@
 
 use std::path::Path;
 
-use firmware_sim::treasure_hunt::Onset;
 use serde::Serialize;
+use treasure_hunt::Onset;
 
 use crate::error::TrainError;
 use crate::rl::config::RlConfig;

@@ -10,8 +10,8 @@
 use std::path::Path;
 
 use cb_core::blob::{Activation, Architecture, Heads, InputShape, Layer};
-use firmware_sim::treasure_hunt::WorldConfig;
 use serde::{Deserialize, Serialize};
+use treasure_hunt::WorldConfig;
 
 use crate::error::TrainError;
 use crate::novelty::simhash::SimHashConfig;

@@ -2,10 +2,10 @@
 //! against burn's RL API. The trainer itself steps a [`VecWorld`] batch,
 //! which is faster; both drive the same [`World`] rules.
 //!
-//! [`VecWorld`]: firmware_sim::treasure_hunt::VecWorld
+//! [`VecWorld`]: treasure_hunt::VecWorld
 
 use burn_rl::{Environment, StepResult};
-use firmware_sim::treasure_hunt::{Action, World, WorldConfig, WorldError};
+use treasure_hunt::{Action, World, WorldConfig, WorldError};
 
 /// One Treasure Hunt world as a burn-rl environment. The state is the
 /// rendered frame (`obs_len` pixels in [0, 1]).

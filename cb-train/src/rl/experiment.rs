@@ -6,9 +6,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use firmware_sim::treasure_hunt::Onset;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
+use treasure_hunt::Onset;
 
 use crate::error::TrainError;
 use crate::json_file::write_json;

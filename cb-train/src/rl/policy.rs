@@ -3,7 +3,7 @@
 
 use burn::prelude::*;
 use cb_core::blob::Heads;
-use firmware_sim::treasure_hunt::Action;
+use treasure_hunt::Action;
 
 use crate::error::TrainError;
 use crate::model::CbNet;

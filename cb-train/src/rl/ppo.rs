@@ -11,12 +11,12 @@ use std::time::Instant;
 
 use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
-use firmware_sim::onboard::sample_action;
-use firmware_sim::treasure_hunt::{Onset, StepInfo, VecWorld, WorldConfig};
+use cb_onboard::policy::sample_action;
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use serde::{Deserialize, Serialize};
+use treasure_hunt::{Onset, StepInfo, VecWorld, WorldConfig};
 
 use crate::error::TrainError;
 use crate::json_file::write_json;
@@ -155,7 +155,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     let mut optim = AdamConfig::new().init();
     let mut explorer: Box<dyn Exploration> = spec.method.build(&cfg, spec.seed)?;
     let mut rng = StdRng::seed_from_u64(spec.seed ^ 0x9E37_79B9);
-    let world_err = |e: firmware_sim::treasure_hunt::WorldError| TrainError::Config(e.to_string());
+    let world_err = |e: treasure_hunt::WorldError| TrainError::Config(e.to_string());
     let mut envs =
         VecWorld::new(world, n, spec.seed.wrapping_mul(1_000_003), 1).map_err(world_err)?;
 

@@ -19,7 +19,7 @@ use crate::rl::config::RlConfig;
 use crate::train::{scalar, training_device};
 
 /// Actions the forward model is conditioned on (one-hot).
-const ACTIONS: usize = firmware_sim::treasure_hunt::Action::COUNT;
+const ACTIONS: usize = treasure_hunt::Action::COUNT;
 
 /// `g`: one hidden layer of 64 on `[phi(x_t), onehot(a_t)]`.
 #[derive(Module, Debug)]

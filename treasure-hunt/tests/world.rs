@@ -1,7 +1,7 @@
 //! The Treasure Hunt world's rules, distraction onsets, determinism and
 //! errors.
 
-use firmware_sim::treasure_hunt::{
+use treasure_hunt::{
     Action, BoxDistraction, Onset, StepInfo, VecWorld, World, WorldConfig, WorldError,
 };
 
@@ -81,7 +81,7 @@ fn the_item_is_drawn_only_within_the_visibility_radius() {
     let has_item = |obs: &[f32]| obs.iter().any(|&p| (p - 0.6).abs() < 1e-6);
     w.place([0, 0], [0, 2]).unwrap();
     assert!(w.item_visible());
-    assert!(has_item(w.frame()));
+    assert!(has_item(&w.frame()));
     w.place([0, 0], [2, 2]).unwrap(); // distance 2.83 > 2
     assert!(!w.item_visible());
     let obs = w.frame().to_vec();

@@ -1,3 +1,5 @@
+//! # treasure-hunt
+//!
 //! *Treasure Hunt*, the paper's grid world (Section 5.2), with the Random Box
 //! distraction and its onset conditions.
 //!
@@ -16,14 +18,34 @@
 //! coin comes up. The paper does not give its map size, visibility or onset
 //! parameters; the values here are this project's, fixed for every method.
 //!
-//! [`World`] is one copy; [`VecWorld`] steps many copies per call, optionally
-//! on several threads. Both are seeded and deterministic.
+//! [`World`] is one copy; [`VecWorld`] (feature `std`) steps many copies per
+//! call, optionally on several threads. Both are seeded and deterministic.
+//!
+//! The crate is `#![no_std]` without `alloc`: a [`World`] is fixed-size state
+//! (its frame is rendered on request into a caller's buffer), its generator is
+//! `rand`'s `StdRng` (ChaCha12) and its Gaussian noise a Box-Muller transform
+//! over `libm`, so the same seed gives bit-identical frames on the host and on
+//! a Cortex-M4, and the whole closed loop (world + onboard agent) runs on both.
+//!
+//! ## Features
+//! - `std`: [`VecWorld`], and [`World::frame`] returning a `Vec`.
+#![cfg_attr(not(feature = "std"), no_std)]
+#![deny(missing_docs)]
+#![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod config;
+mod noise;
 mod render;
+#[cfg(feature = "std")]
 mod vec_world;
 mod world;
 
-pub use config::{Action, BoxDistraction, Onset, WorldConfig, WorldError};
+pub use config::{
+    Action, BoxDistraction, ConfigError, MAX_CELL_PX, MAX_GRID, Onset, UnknownOnset, WorldConfig,
+    WorldError,
+};
+pub use noise::Gaussian;
+#[cfg(feature = "std")]
 pub use vec_world::VecWorld;
 pub use world::{EpisodeStats, StepInfo, World};

@@ -1,9 +1,8 @@
 //! The world's settings, its actions and its errors.
 
-use serde::{Deserialize, Serialize};
-
 /// One of the five moves. Moving into a wall leaves the agent in place.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Action {
     /// One row up.
     Up,
@@ -55,8 +54,9 @@ impl Action {
 }
 
 /// When the Random Box distraction is drawn on a frame.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "kind", rename_all = "snake_case"))]
 pub enum Onset {
     /// Never.
     None,
@@ -99,11 +99,40 @@ impl Onset {
     }
 }
 
+/// An onset name that [`Onset`]'s `FromStr` does not know.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("unknown onset (none, movement, location, or bernoulli:P with P in [0, 1])")]
+pub struct UnknownOnset;
+
+impl core::str::FromStr for Onset {
+    type Err = UnknownOnset;
+
+    /// `none`, `movement` and `location` (with their defaults) or
+    /// `bernoulli:P`: the names of [`Onset::name`], used by every command.
+    fn from_str(s: &str) -> Result<Self, UnknownOnset> {
+        match s {
+            "none" => Ok(Onset::None),
+            "movement" => Ok(Onset::MOVEMENT),
+            "location" => Ok(Onset::LOCATION),
+            _ => {
+                let p = s.strip_prefix("bernoulli:").ok_or(UnknownOnset)?;
+                let p: f32 = p.parse().map_err(|_| UnknownOnset)?;
+                if (0.0..=1.0).contains(&p) {
+                    Ok(Onset::Bernoulli { p })
+                } else {
+                    Err(UnknownOnset)
+                }
+            }
+        }
+    }
+}
+
 /// The Random Box distraction: `min_boxes..=max_boxes` square boxes of
 /// `size_px` pixels at uniformly random positions, each pixel receiving
 /// additive `N(0, std)` noise, then clamped to [0, 1].
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct BoxDistraction {
     /// Fewest boxes on a distracted frame (default 1).
     pub min_boxes: u32,
@@ -128,8 +157,9 @@ impl Default for BoxDistraction {
 
 /// Everything that defines a world; see the module documentation for the
 /// defaults and why they were chosen.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default, deny_unknown_fields))]
 pub struct WorldConfig {
     /// Cells per side of the square board (default 6).
     pub grid: u32,
@@ -177,68 +207,126 @@ impl WorldConfig {
 
     /// Check every setting.
     pub fn validate(&self) -> Result<(), WorldError> {
-        let bad = |reason: String| Err(WorldError::InvalidConfig { reason });
-        if !(2..=64).contains(&self.grid) {
-            return bad(format!("grid {} is not in 2..=64 cells", self.grid));
+        let bad = |e: ConfigError| Err(WorldError::InvalidConfig(e));
+        if !(2..=MAX_GRID).contains(&self.grid) {
+            return bad(ConfigError::Grid(self.grid));
         }
-        if !(1..=16).contains(&self.cell_px) {
-            return bad(format!("cell_px {} is not in 1..=16", self.cell_px));
+        if !(1..=MAX_CELL_PX).contains(&self.cell_px) {
+            return bad(ConfigError::CellPx(self.cell_px));
         }
         if !(self.visibility.is_finite() && self.visibility >= 0.0) {
-            return bad(format!("visibility {} is not a distance", self.visibility));
+            return bad(ConfigError::Visibility(self.visibility));
         }
         if self.episode_steps == 0 {
-            return bad("episode_steps must be at least 1".into());
+            return bad(ConfigError::EpisodeSteps);
         }
         match self.onset {
             Onset::None => {}
-            Onset::Movement { still_steps: 0 } => {
-                return bad("movement onset needs still_steps >= 1".into());
-            }
+            Onset::Movement { still_steps: 0 } => return bad(ConfigError::StillSteps),
             Onset::Location { radius } if radius >= self.grid => {
-                return bad(format!(
-                    "location radius {radius} covers the whole {} x {} board",
-                    self.grid, self.grid
-                ));
+                return bad(ConfigError::Radius {
+                    radius,
+                    grid: self.grid,
+                });
             }
             Onset::Bernoulli { p } if !(0.0..=1.0).contains(&p) => {
-                return bad(format!("bernoulli p {p} is not a probability"));
+                return bad(ConfigError::Probability(p));
             }
             _ => {}
         }
         let b = self.boxes;
         if b.min_boxes == 0 || b.min_boxes > b.max_boxes || b.max_boxes > 64 {
-            return bad(format!(
-                "boxes {}..={} must satisfy 1 <= min <= max <= 64",
-                b.min_boxes, b.max_boxes
-            ));
+            return bad(ConfigError::BoxCount {
+                min: b.min_boxes,
+                max: b.max_boxes,
+            });
         }
         if b.size_px == 0 || b.size_px as usize > self.image_side() {
-            return bad(format!(
-                "box size {} px does not fit the {} px image",
-                b.size_px,
-                self.image_side()
-            ));
+            return bad(ConfigError::BoxSize {
+                size: b.size_px,
+                side: self.image_side(),
+            });
         }
         if !(b.std.is_finite() && b.std >= 0.0) {
-            return bad(format!(
-                "box noise std {} is not a standard deviation",
-                b.std
-            ));
+            return bad(ConfigError::BoxStd(b.std));
         }
         Ok(())
     }
 }
 
+/// Largest board side, in cells: the visited set is a fixed bit set of
+/// `MAX_GRID * MAX_GRID` bits, so a world needs no allocation.
+pub const MAX_GRID: u32 = 64;
+/// Largest cell side, in pixels.
+pub const MAX_CELL_PX: u32 = 16;
+
+/// Which setting of a [`WorldConfig`] is out of range.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// `grid` outside `2..=64`.
+    #[error("grid {0} is not in 2..=64 cells")]
+    Grid(u32),
+    /// `cell_px` outside `1..=16`.
+    #[error("cell_px {0} is not in 1..=16")]
+    CellPx(u32),
+    /// `visibility` negative or not finite.
+    #[error("visibility {0} is not a distance")]
+    Visibility(f32),
+    /// `episode_steps` is 0.
+    #[error("episode_steps must be at least 1")]
+    EpisodeSteps,
+    /// Movement onset with `still_steps = 0`.
+    #[error("movement onset needs still_steps >= 1")]
+    StillSteps,
+    /// Location onset whose radius covers the board.
+    #[error("location radius {radius} covers the whole {grid} x {grid} board")]
+    Radius {
+        /// The radius given.
+        radius: u32,
+        /// Board side.
+        grid: u32,
+    },
+    /// Bernoulli onset with `p` outside [0, 1].
+    #[error("bernoulli p {0} is not a probability")]
+    Probability(f32),
+    /// Box counts out of order or above 64.
+    #[error("boxes {min}..={max} must satisfy 1 <= min <= max <= 64")]
+    BoxCount {
+        /// Fewest boxes.
+        min: u32,
+        /// Most boxes.
+        max: u32,
+    },
+    /// Box side 0 or larger than the image.
+    #[error("box size {size} px does not fit the {side} px image")]
+    BoxSize {
+        /// Box side.
+        size: u32,
+        /// Image side.
+        side: usize,
+    },
+    /// Box noise std negative or not finite.
+    #[error("box noise std {0} is not a standard deviation")]
+    BoxStd(f32),
+    /// `n` worlds on `threads` threads, one of them 0.
+    #[error("{worlds} worlds on {threads} threads: both must be at least 1")]
+    Batch {
+        /// Worlds asked for.
+        worlds: usize,
+        /// Threads asked for.
+        threads: usize,
+    },
+}
+
 /// What can go wrong when building or stepping a world.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum WorldError {
     /// A setting is out of range.
-    #[error("invalid world configuration: {reason}")]
-    InvalidConfig {
-        /// Which setting and why.
-        reason: String,
-    },
+    #[error("invalid world configuration: {0}")]
+    InvalidConfig(ConfigError),
+    /// A stepping thread of a [`crate::VecWorld`] panicked.
+    #[error("a world-stepping thread panicked")]
+    ThreadPanicked,
     /// An action index outside `0..5`.
     #[error("action index {index} is not one of the 5 actions")]
     BadAction {

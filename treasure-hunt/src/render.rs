@@ -1,10 +1,10 @@
 //! Drawing a board state into a greyscale image.
 
-use rand::Rng;
 use rand::rngs::StdRng;
-use rand_distr::{Distribution, Normal};
+use rand::{Rng, SeedableRng};
 
-use super::config::{BoxDistraction, WorldConfig};
+use crate::config::{BoxDistraction, WorldConfig};
+use crate::noise::Gaussian;
 
 /// Pixel value of the agent's disc.
 pub const AGENT_VALUE: f32 = 1.0;
@@ -41,8 +41,10 @@ fn stamp(
     let (y0, x0) = (row as usize * c, col as usize * c);
     for y in 0..c {
         for x in 0..c {
-            if inside(y, x, c) {
-                img[(y0 + y) * side + x0 + x] = value;
+            if inside(y, x, c)
+                && let Some(p) = img.get_mut((y0 + y) * side + x0 + x)
+            {
+                *p = value;
             }
         }
     }
@@ -59,20 +61,27 @@ pub fn board(img: &mut [f32], cfg: &WorldConfig, agent: [u32; 2], item: Option<[
 }
 
 /// Add the Random Box distraction to `img` (a `side x side` image) and clamp
-/// it to [0, 1].
-pub fn boxes(img: &mut [f32], side: usize, spec: &BoxDistraction, rng: &mut StdRng) {
+/// it to [0, 1]. Box positions and pixel noise come from a generator seeded
+/// with `seed`, so the same seed draws the same boxes: the world keeps one
+/// seed per frame instead of the frame itself.
+pub fn boxes(img: &mut [f32], side: usize, spec: &BoxDistraction, seed: u64) {
     let s = spec.size_px as usize;
-    // A validated configuration has a finite, non-negative std.
-    let Ok(noise) = Normal::new(0.0f32, spec.std) else {
-        return;
-    };
+    if s == 0 || s > side {
+        return; // a validated configuration never gets here
+    }
+    let mut rng = StdRng::seed_from_u64(seed);
+    let mut noise = Gaussian::new(spec.std);
     let count = rng.random_range(spec.min_boxes..=spec.max_boxes);
+    let span = (side - s) as u32;
     for _ in 0..count {
-        let y0 = rng.random_range(0..=side - s);
-        let x0 = rng.random_range(0..=side - s);
+        let y0 = rng.random_range(0..=span) as usize;
+        let x0 = rng.random_range(0..=span) as usize;
         for y in y0..y0 + s {
-            for p in &mut img[y * side + x0..y * side + x0 + s] {
-                *p = (*p + noise.sample(rng)).clamp(0.0, 1.0);
+            let row = y * side + x0;
+            if let Some(pixels) = img.get_mut(row..row + s) {
+                for p in pixels {
+                    *p = (*p + noise.sample(&mut rng)).clamp(0.0, 1.0);
+                }
             }
         }
     }

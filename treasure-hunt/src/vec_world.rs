@@ -1,7 +1,9 @@
 //! Many worlds stepped together: the batch interface PPO rolls out with.
 
-use super::config::{Action, WorldConfig, WorldError};
-use super::world::{StepInfo, World};
+use std::vec::Vec;
+
+use crate::config::{Action, ConfigError, WorldConfig, WorldError};
+use crate::world::{StepInfo, World};
 
 /// `n` independent copies of one world, seeded `seed, seed + 1, ...`. Each
 /// copy starts its next episode by itself when one ends.
@@ -15,9 +17,10 @@ impl VecWorld {
     /// `n >= 1` copies of `cfg`, stepped on `threads >= 1` threads.
     pub fn new(cfg: WorldConfig, n: usize, seed: u64, threads: usize) -> Result<Self, WorldError> {
         if n == 0 || threads == 0 {
-            return Err(WorldError::InvalidConfig {
-                reason: format!("{n} worlds on {threads} threads: both must be at least 1"),
-            });
+            return Err(WorldError::InvalidConfig(ConfigError::Batch {
+                worlds: n,
+                threads,
+            }));
         }
         let worlds = (0..n as u64)
             .map(|i| World::new(cfg, seed.wrapping_add(i)))
@@ -98,13 +101,9 @@ impl VecWorld {
                 .zip(info.chunks_mut(per))
                 .map(|(((w, a), o), s)| scope.spawn(move || run(w, a, o, s)))
                 .collect();
-            handles.into_iter().try_for_each(|h| {
-                h.join().unwrap_or_else(|_| {
-                    Err(WorldError::InvalidConfig {
-                        reason: "a stepping thread panicked".into(),
-                    })
-                })
-            })
+            handles
+                .into_iter()
+                .try_for_each(|h| h.join().unwrap_or(Err(WorldError::ThreadPanicked)))
         })
     }
 

@@ -3,8 +3,11 @@
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-use super::config::{Action, Onset, WorldConfig, WorldError};
-use super::render;
+use crate::config::{Action, MAX_GRID, Onset, WorldConfig, WorldError};
+use crate::render;
+
+/// Words of the visited bit set: one bit per cell of the largest board.
+const VISITED_WORDS: usize = (MAX_GRID * MAX_GRID) as usize / 64;
 
 /// Statistics of a finished episode.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -34,7 +37,9 @@ pub struct StepInfo {
 }
 
 /// One Treasure Hunt board. Construction validates the configuration, so
-/// stepping cannot fail on a built world.
+/// stepping cannot fail on a built world. It holds no frame: a frame is
+/// rendered on request from the state and a per-frame noise seed, so a
+/// world is a few hundred bytes of fixed-size state and needs no allocator.
 #[derive(Clone, Debug)]
 pub struct World {
     cfg: WorldConfig,
@@ -45,13 +50,14 @@ pub struct World {
     still: u32,
     /// Steps into the current episode.
     t: u32,
-    visited: Vec<bool>,
+    visited: [u64; VISITED_WORDS],
     ret: f32,
     distracted_frames: u32,
     /// Whether the current frame carries the distraction.
     distracted: bool,
-    /// The current frame, rendered when the state changes.
-    frame: Vec<f32>,
+    /// Seed of the current frame's distraction boxes, drawn from `rng` at
+    /// each distracted frame.
+    noise_seed: u64,
 }
 
 impl World {
@@ -66,11 +72,11 @@ impl World {
             item: [0, 0],
             still: 0,
             t: 0,
-            visited: vec![false; cfg.cells()],
+            visited: [0; VISITED_WORDS],
             ret: 0.0,
             distracted_frames: 0,
             distracted: false,
-            frame: vec![0.0; cfg.obs_len()],
+            noise_seed: 0,
         };
         w.reset();
         Ok(w)
@@ -83,7 +89,7 @@ impl World {
         self.item = self.free_cell();
         self.still = 0;
         self.t = 0;
-        self.visited.fill(false);
+        self.visited = [0; VISITED_WORDS];
         self.mark_visited();
         self.ret = 0.0;
         self.distracted_frames = 0;
@@ -103,7 +109,7 @@ impl World {
         }
         self.agent = agent;
         self.item = item;
-        self.visited.fill(false);
+        self.visited = [0; VISITED_WORDS];
         self.mark_visited();
         self.distracted = self.onset_holds();
         self.render();
@@ -143,7 +149,8 @@ impl World {
 
     /// Share of the board visited so far in this episode.
     pub fn coverage(&self) -> f32 {
-        self.visited.iter().filter(|&&v| v).count() as f32 / self.visited.len() as f32
+        let seen: u32 = self.visited.iter().map(|w| w.count_ones()).sum();
+        seen as f32 / self.cfg.cells() as f32
     }
 
     /// Take one step. At the step limit the episode's statistics are
@@ -195,42 +202,47 @@ impl World {
         }
     }
 
-    /// The current frame: `config().obs_len()` values in [0, 1], row-major.
-    /// A distracted frame carries boxes drawn afresh at each step.
-    pub fn frame(&self) -> &[f32] {
-        &self.frame
+    /// The current frame as a new vector (see [`World::render_into`]).
+    #[cfg(feature = "std")]
+    pub fn frame(&self) -> std::vec::Vec<f32> {
+        let mut out = std::vec![0.0; self.cfg.obs_len()];
+        // `out` has the frame's length, so rendering cannot fail.
+        let _ = self.render_into(&mut out);
+        out
     }
 
-    /// Copy the current frame into `out` (`config().obs_len()` values).
+    /// Render the current frame into `out` (`config().obs_len()` values in
+    /// [0, 1], row-major). Rendering is pure: the same state gives the same
+    /// pixels, and a distracted frame carries boxes drawn afresh at each step.
     pub fn render_into(&self, out: &mut [f32]) -> Result<(), WorldError> {
-        if out.len() != self.frame.len() {
+        let expected = self.cfg.obs_len();
+        if out.len() != expected {
             return Err(WorldError::WrongLength {
                 what: "observation buffer",
-                expected: self.frame.len(),
+                expected,
                 found: out.len(),
             });
         }
-        out.copy_from_slice(&self.frame);
+        let item = self.item_visible().then_some(self.item);
+        render::board(out, &self.cfg, self.agent, item);
+        if self.distracted {
+            render::boxes(out, self.cfg.image_side(), &self.cfg.boxes, self.noise_seed);
+        }
         Ok(())
     }
 
+    /// Draw the next frame's noise seed (only distracted frames use one, so
+    /// a clean run consumes the generator as before).
     fn render(&mut self) {
-        let item = self.item_visible().then_some(self.item);
-        render::board(&mut self.frame, &self.cfg, self.agent, item);
         if self.distracted {
-            render::boxes(
-                &mut self.frame,
-                self.cfg.image_side(),
-                &self.cfg.boxes,
-                &mut self.rng,
-            );
+            self.noise_seed = self.rng.random();
         }
     }
 
     fn mark_visited(&mut self) {
         let i = self.agent[0] as usize * self.cfg.grid as usize + self.agent[1] as usize;
-        if let Some(v) = self.visited.get_mut(i) {
-            *v = true;
+        if let Some(w) = self.visited.get_mut(i / 64) {
+            *w |= 1 << (i % 64);
         }
     }
 
