@@ -1,12 +1,21 @@
 //! # firmware-sim
 //!
-//! The onboard side of Curiosity-Bottleneck: frames from a simulated camera go
-//! through cb-core's compressor and reward normaliser, as they would on a
-//! drone. It holds the synthetic camera of the `cb-onboard demo` command and
-//! the [`treasure_hunt`] grid world that the RL trainer and the onboard loop
-//! share; the Cortex-M4 firmware comes later.
+//! The onboard side of Curiosity-Bottleneck, on the host. The agent itself is
+//! the no_std [`cb_onboard`] crate and the world the no_std [`treasure_hunt`]
+//! crate: this crate gives them host implementations of the platform traits
+//! ([`host`]), runs the closed loop ([`simulate`]), reads the telemetry
+//! stream back ([`decode`]), turns it into a report ([`report`]), builds the
+//! shipped agent's folder from a trained run ([`ship`]; the `firmware-sim`
+//! binary embeds that folder), and runs the Cortex-M4 firmware under QEMU to
+//! compare its stream with the host's ([`qemu`]).
 #![deny(missing_docs)]
 
-pub mod camera;
-pub mod onboard;
-pub mod treasure_hunt;
+pub mod decode;
+pub mod host;
+pub mod qemu;
+pub mod report;
+pub mod ship;
+pub mod simulate;
+
+mod atomic;
+pub use atomic::write_atomic;

@@ -1,74 +1,124 @@
-//! `cb-onboard`: run cb-core the way an agent's onboard loop does.
+//! `firmware-sim`: the shipped Curiosity-Bottleneck agent onboard, on the
+//! host and on an emulated Cortex-M4.
+
+mod shipped;
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use cb_core::Model;
-use cb_core::normalise::RewardNormaliser;
-use clap::{Parser, Subcommand};
-use firmware_sim::camera::Camera;
-use std::path::PathBuf;
-use std::time::Instant;
+use cb_onboard::{Precision, Scenario};
+use clap::{Parser, Subcommand, ValueEnum};
+use firmware_sim::decode::decode_all;
+use firmware_sim::report::{self, Report};
+use firmware_sim::{qemu, simulate, write_atomic};
+use treasure_hunt::Onset;
 
+/// Run the shipped trained Treasure Hunt agent (policy + CB compressor)
+/// through the no_std onboard agent: world -> policy -> world -> KL bonus ->
+/// normaliser -> novelty trigger -> framed telemetry link. Without a
+/// subcommand, `run` with its defaults: a few seconds, no files needed.
 #[derive(Parser)]
-#[command(version, about = "Curiosity-Bottleneck onboard novelty scoring")]
+#[command(version, args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    #[command(flatten)]
+    run: RunArgs,
 }
 
 #[derive(Subcommand)]
 enum Command {
-    /// Score a stream of synthetic camera frames with a compressor blob.
-    ///
-    /// Without --blob, a randomly initialised 1x42x42 compressor is written to
-    /// OUT/demo-compressor.cbnb and used: its bonus exercises the whole path
-    /// (blob -> cb-core -> reward normaliser -> telemetry) but measures no learnt
-    /// novelty until a trained blob is given.
-    Demo {
-        /// A cb-core blob to load (1x42x42 input) instead of a random one.
-        #[arg(long)]
-        blob: Option<PathBuf>,
-        /// Number of frames to score.
-        #[arg(long, default_value_t = 2000)]
-        frames: usize,
-        /// Probability that a frame carries the Random Box distraction.
-        #[arg(long, default_value_t = 0.2)]
-        p_distract: f64,
-        /// Seed of the camera and of the random blob.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Folder for the telemetry CSV (and the random blob).
-        #[arg(long, default_value = "out/demo")]
-        out: PathBuf,
+    /// Run the agent in the world, decode its own telemetry stream and print
+    /// the report (the default).
+    Run(RunArgs),
+    /// Print where the shipped agent comes from (the commands that trained
+    /// and built it), its blob sizes and its recorded figures.
+    Info,
+    /// Decode a telemetry stream file (e.g. the firmware's) and print its
+    /// report.
+    Decode {
+        /// The stream file.
+        file: PathBuf,
     },
-    /// Run Treasure Hunt onboard: a trained policy blob acts, a trained
-    /// compressor blob scores every frame (both in cb-core), telemetry to CSV.
-    /// The blobs are what `cb-train treasure-hunt` writes into each run folder.
-    TreasureHunt {
-        /// Policy blob (`policy.cbnb`).
-        #[arg(long)]
-        policy: PathBuf,
-        /// Compressor blob (`compressor.cbnb` of a CB run).
-        #[arg(long)]
-        compressor: PathBuf,
-        /// Distraction onset: none, movement or location.
-        #[arg(long, default_value = "location")]
-        onset: String,
-        /// Steps to run.
-        #[arg(long, default_value_t = 3000)]
-        steps: usize,
-        /// Seed of the world and the action sampling.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Folder for `telemetry.csv`.
-        #[arg(long, default_value = "out/onboard-treasure-hunt")]
-        out: PathBuf,
-    },
+    /// Run the Cortex-M4 firmware under QEMU, compare its telemetry with the
+    /// host's for the same scenario, and report flash, RAM and guest
+    /// instructions per frame and per MAC. Fails on a mismatch.
+    Qemu(QemuArgs),
 }
 
-/// Errors are printed as one line with their causes (no backtrace) and exit
-/// with status 1; clap reports bad flags itself with status 2.
+#[derive(Clone, Copy, ValueEnum, PartialEq, Eq)]
+enum PrecisionArg {
+    /// f32 networks, f32 bonus.
+    F32,
+    /// int8 networks, Q16.16 fixed-point bonus.
+    Int8,
+}
+
+impl From<PrecisionArg> for Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::F32 => Precision::F32,
+            PrecisionArg::Int8 => Precision::Int8,
+        }
+    }
+}
+
+#[derive(clap::Args, Clone)]
+struct RunArgs {
+    /// Which of the shipped agents.
+    #[arg(long, value_enum, default_value = "int8")]
+    precision: PrecisionArg,
+    /// Distraction onset: none, movement, location (the training world) or
+    /// bernoulli:P (each frame with probability P).
+    #[arg(long, default_value = "location")]
+    onset: String,
+    /// Control steps (3,000 is one episode).
+    #[arg(long, default_value_t = 3000)]
+    steps: u32,
+    /// Seed of the world (the agent's sampling seed is derived from it).
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Link budget, bytes per second at 20 steps per second.
+    #[arg(long, default_value_t = 2000)]
+    budget: u32,
+    /// A policy blob to use instead of the shipped one (with --compressor).
+    #[arg(long, requires = "compressor")]
+    policy: Option<PathBuf>,
+    /// A compressor blob to use instead of the shipped one (with --policy).
+    #[arg(long, requires = "policy")]
+    compressor: Option<PathBuf>,
+    /// Folder for telemetry.bin and report.json.
+    #[arg(long, default_value = "out/firmware-sim")]
+    out: PathBuf,
+}
+
+#[derive(clap::Args)]
+struct QemuArgs {
+    /// Precisions to run (each needs its firmware built).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "int8,f32")]
+    precision: Vec<PrecisionArg>,
+    /// Folder of the built firmware ELFs (agent-int8, agent-f32).
+    #[arg(long)]
+    elf_dir: Option<PathBuf>,
+    /// The QEMU binary.
+    #[arg(long, default_value = "qemu-system-arm")]
+    qemu: String,
+    /// Working folder (telemetry files) and where firmware.json is written.
+    #[arg(long, default_value = "out/firmware")]
+    out: PathBuf,
+}
+
 fn main() -> std::process::ExitCode {
-    match run(Cli::parse()) {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        None => run(&cli.run),
+        Some(Command::Run(args)) => run(&args),
+        Some(Command::Info) => info(),
+        Some(Command::Decode { file }) => decode(&file),
+        Some(Command::Qemu(args)) => qemu_cmd(&args),
+    };
+    match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
@@ -77,180 +127,223 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-fn run(cli: Cli) -> Result<()> {
-    match cli.command {
-        Command::Demo {
-            blob,
-            frames,
-            p_distract,
-            seed,
-            out,
-        } => demo(blob, frames, p_distract, seed, out),
-        Command::TreasureHunt {
-            policy,
-            compressor,
-            onset,
-            steps,
-            seed,
-            out,
-        } => treasure_hunt(&policy, &compressor, &onset, steps, seed, &out),
+/// Print to stdout; a closed pipe ends the program quietly (the outputs are
+/// already written).
+fn print(text: &str) -> Result<()> {
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        r => Ok(r.context("writing to stdout")?),
     }
 }
 
-fn treasure_hunt(
-    policy: &std::path::Path,
-    compressor: &std::path::Path,
-    onset: &str,
-    steps: usize,
-    seed: u64,
-    out: &std::path::Path,
-) -> Result<()> {
-    use firmware_sim::treasure_hunt::{Onset, WorldConfig};
-    let onset = match onset {
-        "none" => Onset::None,
-        "movement" => Onset::MOVEMENT,
-        "location" => Onset::LOCATION,
-        other => bail!("--onset must be none, movement or location, got {other:?}"),
-    };
-    let read =
-        |p: &std::path::Path| std::fs::read(p).with_context(|| format!("reading {}", p.display()));
-    let (pb, cb) = (read(policy)?, read(compressor)?);
-    let policy = Model::from_bytes(&pb).context("loading the policy blob")?;
-    let compressor = Model::from_bytes(&cb).context("loading the compressor blob")?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    let csv_path = out.join("telemetry.csv");
-    let mut csv = csv::Writer::from_path(&csv_path)?;
-    csv.write_record([
-        "step",
-        "action",
-        "reward",
-        "distracted",
-        "bonus",
-        "normalised",
-        "latency_us",
-    ])?;
-    let mut write_err = None;
-    let cfg = WorldConfig {
-        onset,
-        ..WorldConfig::default()
-    };
-    let s = firmware_sim::onboard::run(&policy, &compressor, cfg, steps, seed, &mut |t| {
-        if write_err.is_none() {
-            write_err = csv
-                .write_record([
-                    t.step.to_string(),
-                    t.action.to_string(),
-                    t.reward.to_string(),
-                    u8::from(t.distracted).to_string(),
-                    t.bonus.to_string(),
-                    t.normalised.to_string(),
-                    format!("{:.1}", t.latency_us),
-                ])
-                .err();
-        }
-    })?;
-    if let Some(e) = write_err {
-        return Err(e.into());
-    }
-    csv.flush()?;
-    println!(
-        "steps {}: items {} ({:.1} per 1k), distracted frames {}",
-        s.steps,
-        s.items,
-        f64::from(s.items) * 1000.0 / s.steps.max(1) as f64,
-        s.distracted_frames
-    );
-    println!(
-        "mean KL bonus: clean {:.3} nats, distracted {:.3} nats",
-        s.mean_bonus_clean, s.mean_bonus_distracted
-    );
-    println!(
-        "mean latency per step (policy + compressor + normaliser): {:.1} us",
-        s.mean_latency_us
-    );
-    println!("telemetry: {}", csv_path.display());
-    Ok(())
-}
-
-fn demo(blob: Option<PathBuf>, frames: usize, p: f64, seed: u64, out: PathBuf) -> Result<()> {
-    if !(0.0..=1.0).contains(&p) {
-        bail!("--p-distract must be in [0, 1], got {p}");
-    }
-    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let bytes = match &blob {
-        Some(path) => std::fs::read(path).with_context(|| format!("reading {}", path.display()))?,
-        None => {
-            let bytes = cb_blob::random::random_blob(cb_blob::random::small_compressor(), seed)?
-                .to_bytes()?;
-            let path = out.join("demo-compressor.cbnb");
-            std::fs::write(&path, &bytes)?;
-            println!(
-                "wrote random compressor blob {} ({} bytes)",
-                path.display(),
-                bytes.len()
-            );
-            bytes
-        }
-    };
-    let model = Model::from_bytes(&bytes).context("loading the blob")?;
-    let arch = model.architecture();
-    if arch.input.channels != 1 || arch.input.height != arch.input.width {
+fn read(p: &Path) -> Result<Vec<u8>> {
+    let meta = std::fs::metadata(p).with_context(|| format!("reading {}", p.display()))?;
+    if meta.len() > 64 << 20 {
         bail!(
-            "the demo camera is square greyscale; blob input is {:?}",
-            arch.input
+            "{} is {} bytes, more than a blob can be (64 MiB)",
+            p.display(),
+            meta.len()
         );
     }
-    let size = usize::from(arch.input.height);
-    println!(
-        "model: input 1x{size}x{size}, {} params, {} MACs/frame, scratch {} KiB",
-        model.params(),
-        model.macs(),
-        model.scratch_len() * 4 / 1024
-    );
-    let mut scratch = vec![0.0f32; model.scratch_len()];
-    let mut camera = Camera::new(size, seed);
-    let mut rng = <rand::rngs::StdRng as rand::SeedableRng>::seed_from_u64(seed ^ 0x5eed);
-    let mut normaliser = RewardNormaliser::<1>::new(0.99)?;
-    let csv_path = out.join("telemetry.csv");
-    let mut csv = csv::Writer::from_path(&csv_path)?;
-    csv.write_record(["step", "distracted", "bonus", "reward", "latency_us"])?;
-    let mut sums = [(0.0f64, 0usize); 2];
-    let mut total_time = 0.0;
-    for step in 0..frames {
-        let distracted = rand::Rng::random_bool(&mut rng, p);
-        let frame = camera.frame(distracted);
-        let t = Instant::now();
-        let bonus = model.posterior(&frame[..], &mut scratch)?.bonus;
-        normaliser.observe(&[bonus])?;
-        let reward = normaliser.normalise(bonus);
-        let us = t.elapsed().as_secs_f64() * 1e6;
-        total_time += us;
-        let s = &mut sums[usize::from(distracted)];
-        s.0 += f64::from(bonus);
-        s.1 += 1;
-        csv.write_record([
-            step.to_string(),
-            u8::from(distracted).to_string(),
-            bonus.to_string(),
-            reward.to_string(),
-            format!("{us:.1}"),
-        ])?;
+    std::fs::read(p).with_context(|| format!("reading {}", p.display()))
+}
+
+fn run(args: &RunArgs) -> Result<()> {
+    let onset: Onset = args
+        .onset
+        .parse()
+        .with_context(|| format!("--onset {:?}", args.onset))?;
+    if args.steps == 0 {
+        bail!("--steps must be at least 1");
     }
-    csv.flush()?;
-    let mean = |(s, n): (f64, usize)| if n > 0 { s / n as f64 } else { f64::NAN };
-    println!("frames: {frames} ({} distracted)", sums[1].1);
-    println!(
-        "mean KL bonus, clean frames:      {:.4} nats",
-        mean(sums[0])
+    let mut scenario = Scenario::new(onset, args.steps, args.seed);
+    scenario.link.budget_bytes_per_s = args.budget;
+    let precision = Precision::from(args.precision);
+    let (policy, compressor) = match (&args.policy, &args.compressor) {
+        (Some(p), Some(c)) => (read(p)?, read(c)?),
+        _ => {
+            let (p, c) = shipped::blobs(precision);
+            (p.to_vec(), c.to_vec())
+        }
+    };
+    let names = match (&args.policy, &args.compressor) {
+        (Some(p), Some(c)) => format!("{} and {}", p.display(), c.display()),
+        _ => format!("the shipped {precision} agent"),
+    };
+    let sim = simulate::simulate(&policy, &compressor, &scenario)
+        .with_context(|| format!("running {names}"))?;
+    let (messages, stats) = decode_all(&sim.stream);
+    let mut report = Report::from_stream(&messages, stats)?;
+    report.compute = Some(report::compute(&sim.timing));
+    report.memory = Some(sim.memory);
+    write_atomic(&args.out.join("telemetry.bin"), &sim.stream)
+        .with_context(|| format!("writing {}", args.out.join("telemetry.bin").display()))?;
+    let json = serde_json::to_string_pretty(&report)? + "\n";
+    write_atomic(&args.out.join("report.json"), json.as_bytes())
+        .with_context(|| format!("writing {}", args.out.join("report.json").display()))?;
+    print(&format!(
+        "{}telemetry: {} ({} bytes), report: {}\n",
+        report.to_text(),
+        args.out.join("telemetry.bin").display(),
+        sim.stream.len(),
+        args.out.join("report.json").display()
+    ))
+}
+
+fn info() -> Result<()> {
+    let m = shipped::manifest().context("reading the embedded agent.json")?;
+    let mut text = format!(
+        "trained with: {}\nbuilt with:   {}\nint8 calibration: {} steps of the f32 agent, world seed {}\n",
+        m.train_command, m.ship_command, m.calibration_steps, m.calibration_seed
     );
-    println!(
-        "mean KL bonus, distracted frames: {:.4} nats",
-        mean(sums[1])
-    );
-    println!(
-        "mean latency per frame (bonus + normaliser): {:.1} us",
-        total_time / frames.max(1) as f64
-    );
-    println!("telemetry: {}", csv_path.display());
+    for (name, p) in [("f32", Precision::F32), ("int8", Precision::Int8)] {
+        let (pol, comp) = shipped::blobs(p);
+        text += &format!(
+            "{name} blobs: policy {} bytes, compressor {} bytes\n",
+            pol.len(),
+            comp.len()
+        );
+    }
+    for (name, r) in [
+        ("main job, f32", m.main_f32),
+        ("main job, int8", m.main_int8),
+        ("firmware scenario, f32", m.firmware_f32),
+        ("firmware scenario, int8", m.firmware_int8),
+    ] {
+        text += &format!(
+            "{name}: {} steps, {} items, {} frames kept, mean bonus clean {:.3} / distracted {:.3} nats\n",
+            r.steps, r.items, r.kept, r.mean_bonus_clean, r.mean_bonus_distracted
+        );
+    }
+    print(&text)
+}
+
+fn decode(file: &Path) -> Result<()> {
+    let bytes = read(file)?;
+    let (messages, stats) = decode_all(&bytes);
+    let report = Report::from_stream(&messages, stats)
+        .with_context(|| format!("decoding {}", file.display()))?;
+    print(&report.to_text())
+}
+
+/// What `qemu` measured for one firmware.
+#[derive(serde::Serialize)]
+struct FirmwareResult {
+    precision: String,
+    elf: String,
+    sections: qemu::Sections,
+    flash_bytes: u64,
+    stack_peak_bytes: u64,
+    ram_bytes: u64,
+    instructions_per_tick: f64,
+    policy_macs: u64,
+    compressor_macs: u64,
+    policy_instructions_per_frame: f64,
+    compressor_instructions_per_frame: f64,
+    policy_instructions_per_mac: f64,
+    compressor_instructions_per_mac: f64,
+    step_instructions: f64,
+    frames_per_second_at_168_mhz: f64,
+    comparison: qemu::Comparison,
+    passes: bool,
+}
+
+fn qemu_cmd(args: &QemuArgs) -> Result<()> {
+    let scenario = Scenario::firmware();
+    let mut results = Vec::new();
+    let mut failed = Vec::new();
+    for &p in &args.precision {
+        let precision = Precision::from(p);
+        let elf = match &args.elf_dir {
+            Some(d) => d.join(qemu::default_elf(precision).file_name().unwrap_or_default()),
+            None => qemu::default_elf(precision),
+        };
+        let fw = qemu::run(&args.qemu, &elf, &args.out.join(precision.to_string()))?;
+        let (policy, compressor) = shipped::blobs(precision);
+        let host = simulate::simulate(policy, compressor, &scenario)?;
+        let cmp = qemu::compare(&host.stream, &fw.stream);
+        let ok = qemu::passes(&cmp, precision);
+        let sections = qemu::sections(&elf)?;
+        let v = |k: &str| -> Result<u64> {
+            fw.values
+                .get(k)
+                .copied()
+                .with_context(|| format!("the firmware did not print {k}=...:\n{}", fw.output))
+        };
+        let per_tick =
+            v("calibration_instructions")? as f64 / v("calibration_ticks")?.max(1) as f64;
+        let steps = v("steps")?.max(1) as f64;
+        let per_frame = |k: &str| -> Result<f64> { Ok(v(k)? as f64 * per_tick / steps) };
+        let (pol, comp, step) = (
+            per_frame("policy_ticks")?,
+            per_frame("compressor_ticks")?,
+            per_frame("step_ticks")?,
+        );
+        let stack = v("stack_peak")?;
+        let r = FirmwareResult {
+            precision: precision.to_string(),
+            elf: elf.display().to_string(),
+            sections,
+            flash_bytes: sections.flash(),
+            stack_peak_bytes: stack,
+            ram_bytes: sections.data + sections.bss + stack,
+            instructions_per_tick: per_tick,
+            policy_macs: host.policy_macs as u64,
+            compressor_macs: host.compressor_macs as u64,
+            policy_instructions_per_frame: pol,
+            compressor_instructions_per_frame: comp,
+            policy_instructions_per_mac: pol / host.policy_macs.max(1) as f64,
+            compressor_instructions_per_mac: comp / host.compressor_macs.max(1) as f64,
+            step_instructions: step,
+            frames_per_second_at_168_mhz: 168e6 / step,
+            comparison: cmp,
+            passes: ok,
+        };
+        print(&format!(
+            "{precision} firmware: flash {} bytes (text {} + rodata {} + data {}), RAM {} bytes (data {} + bss {} + peak stack {})\n  \
+             per frame: policy {:.0} instructions ({:.2}/MAC over {} MACs), compressor {:.0} ({:.2}/MAC over {} MACs), whole step {:.0}\n  \
+             bound on a 168 MHz Cortex-M4F at one instruction per cycle: {:.0} frames/s against a 20 Hz loop\n  \
+             telemetry vs host ({} steps): {}, {} action mismatches, max relative bonus difference {:.2e}: {}\n",
+            r.flash_bytes,
+            sections.text,
+            sections.rodata,
+            sections.data,
+            r.ram_bytes,
+            sections.data,
+            sections.bss,
+            stack,
+            pol,
+            r.policy_instructions_per_mac,
+            r.policy_macs,
+            comp,
+            r.compressor_instructions_per_mac,
+            r.compressor_macs,
+            step,
+            r.frames_per_second_at_168_mhz,
+            cmp.steps,
+            if cmp.identical {
+                "byte-identical"
+            } else {
+                "not byte-identical"
+            },
+            cmp.action_mismatches,
+            cmp.max_rel_diff,
+            if ok { "pass" } else { "FAIL" }
+        ))?;
+        if !ok {
+            failed.push(precision.to_string());
+        }
+        results.push(r);
+    }
+    let json = serde_json::to_string_pretty(&results)? + "\n";
+    let path = args.out.join("firmware.json");
+    write_atomic(&path, json.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    print(&format!("results: {}\n", path.display()))?;
+    if !failed.is_empty() {
+        bail!(
+            "the firmware's telemetry differs from the host's: {}",
+            failed.join(", ")
+        );
+    }
     Ok(())
 }

@@ -3,8 +3,8 @@
 //! higher than the common one), and re-export the saved checkpoint to the same
 //! bytes.
 //!
-//! Data from `CB_MNIST_DIR` (default `../shared/data/mnist` from the workspace
-//! root). Without it the test says so and passes, unless `CB_REQUIRE_DATA=1`
+//! Data from `CB_MNIST_DIR` (default `data/mnist` in the repository, which
+//! `data fetch` fills). Without it the test says so and passes, unless `CB_REQUIRE_DATA=1`
 //! (CI sets it), where a missing directory fails.
 
 use std::path::PathBuf;
@@ -19,7 +19,7 @@ fn data_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("CB_MNIST_DIR")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/mnist")
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/mnist")
         });
     if dir.exists() {
         Some(dir)

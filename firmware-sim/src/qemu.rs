@@ -1,0 +1,194 @@
+//! The emulated flight controller: run a firmware ELF under QEMU
+//! (`mps2-an386`, Cortex-M4F, `-icount shift=0` so SysTick counts guest
+//! instructions deterministically), collect the telemetry stream it writes
+//! over semihosting and the measurements it prints, and compare the stream
+//! with the host simulator's for the same scenario.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+use cb_onboard::Precision;
+use object::{Object, ObjectSection};
+use serde::Serialize;
+
+use crate::decode::{Decoded, decode_all};
+
+/// Section sizes of a firmware ELF, bytes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Sections {
+    /// Code (including the vector table).
+    pub text: u64,
+    /// Read-only data: the embedded blobs.
+    pub rodata: u64,
+    /// Initialised statics (in flash and in RAM).
+    pub data: u64,
+    /// Zeroed statics.
+    pub bss: u64,
+}
+
+impl Sections {
+    /// Flash: text + rodata + the initial values of data.
+    pub fn flash(&self) -> u64 {
+        self.text + self.rodata + self.data
+    }
+}
+
+/// Read the section sizes of an ELF file.
+pub fn sections(elf: &Path) -> Result<Sections> {
+    let data = std::fs::read(elf).with_context(|| format!("reading {}", elf.display()))?;
+    let file = object::File::parse(&*data).with_context(|| format!("parsing {}", elf.display()))?;
+    let mut s = Sections::default();
+    for sec in file.sections() {
+        let name = sec.name().unwrap_or("");
+        let size = sec.size();
+        match name {
+            ".vector_table" | ".text" => s.text += size,
+            ".rodata" => s.rodata += size,
+            ".data" => s.data += size,
+            ".bss" | ".uninit" => s.bss += size,
+            _ => {}
+        }
+    }
+    Ok(s)
+}
+
+/// What a firmware run produced.
+#[derive(Debug, Clone)]
+pub struct FirmwareRun {
+    /// The telemetry stream the firmware wrote.
+    pub stream: Vec<u8>,
+    /// `key=value` measurements from its output lines.
+    pub values: BTreeMap<String, u64>,
+    /// Everything it printed.
+    pub output: String,
+}
+
+/// Run `elf` under `qemu` (the `qemu-system-arm` binary) in a fresh folder
+/// inside `work`, and read back `telemetry.bin` and the printed values.
+pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
+    let elf = std::fs::canonicalize(elf).with_context(|| {
+        format!(
+            "firmware {} not found (build it in firmware/)",
+            elf.display()
+        )
+    })?;
+    std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
+    let telemetry = work.join("telemetry.bin");
+    let _ = std::fs::remove_file(&telemetry);
+    let out = Command::new(qemu)
+        .current_dir(work)
+        .args([
+            "-cpu",
+            "cortex-m4",
+            "-machine",
+            "mps2-an386",
+            "-nographic",
+            "-monitor",
+            "none",
+            "-serial",
+            "none",
+            "-icount",
+            "shift=0",
+            "-semihosting-config",
+            "enable=on,target=native",
+            "-kernel",
+        ])
+        .arg(&elf)
+        .output()
+        .with_context(|| format!("starting {qemu} (install qemu-system-arm)"))?;
+    let output =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    if !out.status.success() {
+        bail!("the firmware failed ({}):\n{output}", out.status);
+    }
+    let stream = std::fs::read(&telemetry)
+        .with_context(|| format!("the firmware wrote no {}", telemetry.display()))?;
+    let mut values = BTreeMap::new();
+    for word in output.split_whitespace() {
+        if let Some((k, v)) = word.split_once('=')
+            && let Ok(v) = v.parse::<u64>()
+        {
+            values.insert(k.to_string(), v);
+        }
+    }
+    Ok(FirmwareRun {
+        stream,
+        values,
+        output,
+    })
+}
+
+/// How the firmware's stream compares with the host's.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Comparison {
+    /// The two streams are the same bytes.
+    pub identical: bool,
+    /// Steps whose actions differ.
+    pub action_mismatches: usize,
+    /// Largest relative difference of a bonus or normalised bonus.
+    pub max_rel_diff: f64,
+    /// Steps compared.
+    pub steps: usize,
+}
+
+fn steps(bytes: &[u8]) -> Vec<cb_onboard::link::StepRecord> {
+    decode_all(bytes)
+        .0
+        .into_iter()
+        .filter_map(|m| match m {
+            Decoded::Step(s) => Some(s),
+            _ => None,
+        })
+        .collect()
+}
+
+/// Compare two telemetry streams byte for byte and record by record.
+pub fn compare(host: &[u8], device: &[u8]) -> Comparison {
+    let (h, d) = (steps(host), steps(device));
+    let rel = |a: f32, b: f32| {
+        let (a, b) = (f64::from(a), f64::from(b));
+        if a == b {
+            0.0
+        } else {
+            (a - b).abs() / a.abs().max(b.abs()).max(1e-12)
+        }
+    };
+    let mut c = Comparison {
+        identical: host == device,
+        action_mismatches: h.len().abs_diff(d.len()),
+        max_rel_diff: 0.0,
+        steps: h.len().min(d.len()),
+    };
+    for (a, b) in h.iter().zip(&d) {
+        c.action_mismatches += usize::from(a.action != b.action);
+        c.max_rel_diff = c
+            .max_rel_diff
+            .max(rel(a.bonus, b.bonus))
+            .max(rel(a.normalised, b.normalised));
+    }
+    c
+}
+
+/// Whether a comparison passes: int8 streams must be byte-identical; f32
+/// ones identical, or with identical actions and every bonus within 1e-5
+/// relative.
+pub fn passes(c: &Comparison, precision: Precision) -> bool {
+    c.steps > 0
+        && match precision {
+            Precision::Int8 => c.identical,
+            Precision::F32 => c.identical || (c.action_mismatches == 0 && c.max_rel_diff <= 1e-5),
+        }
+}
+
+/// Default place of a firmware ELF built in `firmware/`.
+pub fn default_elf(precision: Precision) -> PathBuf {
+    let name = match precision {
+        Precision::F32 => "agent-f32",
+        Precision::Int8 => "agent-int8",
+    };
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../firmware/target/thumbv7em-none-eabihf/release")
+        .join(name)
+}

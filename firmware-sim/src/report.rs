@@ -1,0 +1,218 @@
+//! The report of one closed-loop run, computed from its decoded telemetry
+//! stream (what a ground station would know), plus host timing and memory.
+
+use std::fmt::Write as _;
+
+use cb_onboard::StepTiming;
+use cb_onboard::link::{EndRecord, Hello};
+use serde::Serialize;
+
+use crate::decode::{DecodeStats, Decoded};
+use crate::simulate::Memory;
+
+/// Why a stream gives no report.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum ReportError {
+    /// No Hello message decoded.
+    #[error("the telemetry stream has no Hello message")]
+    NoHello,
+    /// No End message decoded.
+    #[error("the telemetry stream has no End message (truncated run?)")]
+    NoEnd,
+}
+
+/// Percentiles of a per-step cost, microseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Percentiles {
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+}
+
+/// Host compute per step.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Compute {
+    /// Policy forward pass and action choice.
+    pub policy: Percentiles,
+    /// Compressor forward pass, bonus, normaliser and trigger.
+    pub compressor: Percentiles,
+    /// Whole step (world and link included).
+    pub step: Percentiles,
+}
+
+/// Everything the run's report says.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// What produced the stream.
+    pub hello: Hello,
+    /// Its totals as the device counted them.
+    pub end: EndRecord,
+    /// Step records decoded.
+    pub steps: usize,
+    /// Items collected (sum of the decoded rewards).
+    pub items: f64,
+    /// Steps whose new frame was clean.
+    pub clean_frames: usize,
+    /// Steps whose new frame carried the distraction.
+    pub distracted_frames: usize,
+    /// Mean raw bonus on clean frames, nats.
+    pub mean_bonus_clean: f64,
+    /// Mean raw bonus on distracted frames, nats.
+    pub mean_bonus_distracted: f64,
+    /// Share of clean frames the trigger kept.
+    pub trigger_rate_clean: f64,
+    /// Share of distracted frames the trigger kept.
+    pub trigger_rate_distracted: f64,
+    /// Kept frames whose pixels arrived.
+    pub frames_received: usize,
+    /// Link bytes per step.
+    pub link_bytes_per_step: f64,
+    /// The decoder's counters.
+    pub decode: DecodeStats,
+    /// Host compute per step, when measured.
+    pub compute: Option<Compute>,
+    /// Memory, when known.
+    pub memory: Option<Memory>,
+}
+
+fn percentiles(mut v: Vec<u64>) -> Percentiles {
+    v.sort_unstable();
+    let at = |q: f64| {
+        if v.is_empty() {
+            return f64::NAN;
+        }
+        let i = ((v.len() - 1) as f64 * q).round() as usize;
+        v[i.min(v.len() - 1)] as f64 / 1e3
+    };
+    Percentiles {
+        p50_us: at(0.5),
+        p99_us: at(0.99),
+    }
+}
+
+/// Host timing (nanosecond ticks) as percentiles.
+pub fn compute(timing: &[StepTiming]) -> Compute {
+    Compute {
+        policy: percentiles(timing.iter().map(|t| t.policy).collect()),
+        compressor: percentiles(timing.iter().map(|t| t.compressor).collect()),
+        step: percentiles(timing.iter().map(|t| t.total).collect()),
+    }
+}
+
+impl Report {
+    /// The report of a decoded stream.
+    pub fn from_stream(messages: &[Decoded], decode: DecodeStats) -> Result<Self, ReportError> {
+        let mut hello = None;
+        let mut end = None;
+        let (mut n, mut items) = ([0usize; 2], 0.0f64);
+        let (mut sum, mut kept) = ([0.0f64; 2], [0usize; 2]);
+        let mut frames = 0;
+        for m in messages {
+            match m {
+                Decoded::Hello(h) => hello = Some(*h),
+                Decoded::End(e) => end = Some(*e),
+                Decoded::Frame { .. } => frames += 1,
+                Decoded::Step(s) => {
+                    let i = usize::from(s.distracted);
+                    n[i] += 1;
+                    sum[i] += f64::from(s.bonus);
+                    kept[i] += usize::from(s.keep);
+                    items += f64::from(s.reward);
+                }
+            }
+        }
+        let hello = hello.ok_or(ReportError::NoHello)?;
+        let end = end.ok_or(ReportError::NoEnd)?;
+        let ratio = |a: f64, b: usize| if b > 0 { a / b as f64 } else { f64::NAN };
+        let steps = n[0] + n[1];
+        Ok(Self {
+            hello,
+            end,
+            steps,
+            items,
+            clean_frames: n[0],
+            distracted_frames: n[1],
+            mean_bonus_clean: ratio(sum[0], n[0]),
+            mean_bonus_distracted: ratio(sum[1], n[1]),
+            trigger_rate_clean: ratio(kept[0] as f64, n[0]),
+            trigger_rate_distracted: ratio(kept[1] as f64, n[1]),
+            frames_received: frames,
+            link_bytes_per_step: ratio(decode.bytes as f64, steps),
+            decode,
+            compute: None,
+            memory: None,
+        })
+    }
+
+    /// The report as a few lines of text.
+    pub fn to_text(&self) -> String {
+        let h = &self.hello;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{} agent, seed {}, {} steps: {} items ({:.1} per 1,000 steps)",
+            h.precision,
+            h.seed,
+            self.steps,
+            self.items,
+            self.items * 1000.0 / self.steps.max(1) as f64
+        );
+        let _ = writeln!(
+            s,
+            "bonus (KL, nats): clean {:.3} on {} frames, distracted {:.3} on {} frames (ratio {:.2})",
+            self.mean_bonus_clean,
+            self.clean_frames,
+            self.mean_bonus_distracted,
+            self.distracted_frames,
+            self.mean_bonus_distracted / self.mean_bonus_clean
+        );
+        let _ = writeln!(
+            s,
+            "trigger (bonus above its running {:.0}th percentile): keeps {:.1}% of clean frames, {:.1}% of distracted frames",
+            100.0 * h.trigger_quantile,
+            100.0 * self.trigger_rate_clean,
+            100.0 * self.trigger_rate_distracted
+        );
+        let l = &self.end.link;
+        let _ = writeln!(
+            s,
+            "link: {:.1} bytes/step; {} frames kept, {} sent, {} dropped for budget; decoder: {} messages, {} rejected",
+            self.link_bytes_per_step,
+            self.end.kept,
+            l.frames_sent,
+            l.frames_dropped,
+            self.decode.decoded,
+            self.decode.rejected()
+        );
+        if let Some(c) = &self.compute {
+            let _ = writeln!(
+                s,
+                "compute per step (host): policy p50 {:.1} us / p99 {:.1} us ({} MACs), compressor p50 {:.1} us / p99 {:.1} us ({} MACs), whole step p50 {:.1} us / p99 {:.1} us",
+                c.policy.p50_us,
+                c.policy.p99_us,
+                h.policy_macs,
+                c.compressor.p50_us,
+                c.compressor.p99_us,
+                h.compressor_macs,
+                c.step.p50_us,
+                c.step.p99_us
+            );
+        }
+        if let Some(m) = &self.memory {
+            let _ = writeln!(
+                s,
+                "memory: blobs {} + {} bytes, scratch {} bytes (f32) + {} bytes (i8), frames {} bytes, agent state {} bytes, world {} bytes, link {} bytes",
+                m.policy_blob,
+                m.compressor_blob,
+                m.scratch_f32,
+                m.scratch_i8,
+                m.frame_buffers,
+                m.agent_state,
+                m.world_state,
+                m.link_state
+            );
+        }
+        s
+    }
+}
