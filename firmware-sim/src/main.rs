@@ -282,7 +282,10 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
         let stack = v("stack_peak")?;
         let r = FirmwareResult {
             precision: precision.to_string(),
-            elf: elf.display().to_string(),
+            elf: elf
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default(),
             sections,
             flash_bytes: sections.flash(),
             stack_peak_bytes: stack,

@@ -60,6 +60,8 @@ pub struct Report {
     pub mean_bonus_clean: f64,
     /// Mean raw bonus on distracted frames, nats.
     pub mean_bonus_distracted: f64,
+    /// 10th, 50th and 90th percentiles of the raw bonus over all frames.
+    pub bonus_percentiles: [f64; 3],
     /// Share of clean frames the trigger kept.
     pub trigger_rate_clean: f64,
     /// Share of distracted frames the trigger kept.
@@ -108,6 +110,7 @@ impl Report {
         let (mut n, mut items) = ([0usize; 2], 0.0f64);
         let (mut sum, mut kept) = ([0.0f64; 2], [0usize; 2]);
         let mut frames = 0;
+        let mut bonuses = Vec::new();
         for m in messages {
             match m {
                 Decoded::Hello(h) => hello = Some(*h),
@@ -118,6 +121,7 @@ impl Report {
                     n[i] += 1;
                     sum[i] += f64::from(s.bonus);
                     kept[i] += usize::from(s.keep);
+                    bonuses.push(f64::from(s.bonus));
                     items += f64::from(s.reward);
                 }
             }
@@ -126,6 +130,11 @@ impl Report {
         let end = end.ok_or(ReportError::NoEnd)?;
         let ratio = |a: f64, b: usize| if b > 0 { a / b as f64 } else { f64::NAN };
         let steps = n[0] + n[1];
+        bonuses.sort_unstable_by(f64::total_cmp);
+        let q = |p: f64| {
+            let i = ((bonuses.len().max(1) - 1) as f64 * p).round() as usize;
+            bonuses.get(i).copied().unwrap_or(f64::NAN)
+        };
         Ok(Self {
             hello,
             end,
@@ -135,6 +144,7 @@ impl Report {
             distracted_frames: n[1],
             mean_bonus_clean: ratio(sum[0], n[0]),
             mean_bonus_distracted: ratio(sum[1], n[1]),
+            bonus_percentiles: [q(0.1), q(0.5), q(0.9)],
             trigger_rate_clean: ratio(kept[0] as f64, n[0]),
             trigger_rate_distracted: ratio(kept[1] as f64, n[1]),
             frames_received: frames,
@@ -158,21 +168,39 @@ impl Report {
             self.items,
             self.items * 1000.0 / self.steps.max(1) as f64
         );
+        // "-" where a class of frames is empty (e.g. onset none)
+        let num = |v: f64, digits: usize| {
+            if v.is_finite() {
+                format!("{v:.digits$}")
+            } else {
+                "-".to_string()
+            }
+        };
+        let pct = |v: f64| {
+            if v.is_finite() {
+                format!("{:.1}%", 100.0 * v)
+            } else {
+                "-".to_string()
+            }
+        };
         let _ = writeln!(
             s,
-            "bonus (KL, nats): clean {:.3} on {} frames, distracted {:.3} on {} frames (ratio {:.2})",
-            self.mean_bonus_clean,
+            "bonus (KL, nats): clean {} on {} frames, distracted {} on {} frames (ratio {}); all frames p10 / p50 / p90 {} / {} / {}",
+            num(self.mean_bonus_clean, 3),
             self.clean_frames,
-            self.mean_bonus_distracted,
+            num(self.mean_bonus_distracted, 3),
             self.distracted_frames,
-            self.mean_bonus_distracted / self.mean_bonus_clean
+            num(self.mean_bonus_distracted / self.mean_bonus_clean, 2),
+            num(self.bonus_percentiles[0], 3),
+            num(self.bonus_percentiles[1], 3),
+            num(self.bonus_percentiles[2], 3)
         );
         let _ = writeln!(
             s,
-            "trigger (bonus above its running {:.0}th percentile): keeps {:.1}% of clean frames, {:.1}% of distracted frames",
+            "trigger (bonus above its running {:.0}th percentile): keeps {} of clean frames, {} of distracted frames",
             100.0 * h.trigger_quantile,
-            100.0 * self.trigger_rate_clean,
-            100.0 * self.trigger_rate_distracted
+            pct(self.trigger_rate_clean),
+            pct(self.trigger_rate_distracted)
         );
         let l = &self.end.link;
         let _ = writeln!(

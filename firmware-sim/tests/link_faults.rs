@@ -47,8 +47,13 @@ fn bit_flips_are_rejected_never_misread() {
             let i = rng.random_range(0..s.len());
             s[i] ^= 1 << rng.random_range(0..8);
         }
-        let got = decode(&s);
+        let (got, stats) = decode_all(&s);
         let (received, misread) = score(&sent, &got);
+        eprintln!(
+            "{flips} bit flips: sent {}, received {received}, rejected {}, misread {misread}",
+            sent.len(),
+            stats.rejected()
+        );
         assert_eq!(misread, 0, "{flips} flips");
         // each flip damages at most two frames (a zero made or unmade)
         assert!(
@@ -63,6 +68,7 @@ fn bit_flips_are_rejected_never_misread() {
 fn dropped_inserted_bytes_and_truncation_lose_only_their_frames() {
     let (stream, sent) = clean_stream();
     let mut rng = StdRng::seed_from_u64(2);
+    let mut totals = [[0usize; 3]; 2];
     for trial in 0..20 {
         let mut s = stream.clone();
         for _ in 0..5 {
@@ -73,9 +79,23 @@ fn dropped_inserted_bytes_and_truncation_lose_only_their_frames() {
                 s.insert(i, rng.random());
             }
         }
-        let (received, misread) = score(&sent, &decode(&s));
+        let (got, stats) = decode_all(&s);
+        let (received, misread) = score(&sent, &got);
         assert_eq!(misread, 0);
         assert!(received + 10 >= sent.len());
+        let t = &mut totals[trial % 2];
+        t[0] += received;
+        t[1] += stats.rejected() as usize;
+        t[2] += misread;
+    }
+    for (name, t) in ["dropped", "inserted"].iter().zip(totals) {
+        eprintln!(
+            "5 {name} bytes x 10 streams: sent {}, received {}, rejected {}, misread {}",
+            10 * sent.len(),
+            t[0],
+            t[1],
+            t[2]
+        );
     }
     // truncated at every length of the first few frames, and in the middle
     for cut in (0..200).chain([stream.len() / 2, stream.len() - 1]) {
@@ -103,6 +123,11 @@ fn random_bytes_decode_to_nothing() {
     let mut rng = StdRng::seed_from_u64(3);
     let noise: Vec<u8> = (0..1_000_000).map(|_| rng.random()).collect();
     let (got, stats) = decode_all(&noise);
+    eprintln!(
+        "1 MB of random bytes: received {}, rejected {}",
+        got.len(),
+        stats.rejected()
+    );
     assert!(got.is_empty(), "{} messages from noise", got.len());
     assert!(stats.rejected() > 1000);
     // a long run without zeros is skipped as oversize, not buffered forever

@@ -18,9 +18,7 @@ use cb_train::train::TrainConfig;
 fn data_dir() -> Option<PathBuf> {
     let dir = std::env::var_os("CB_MNIST_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| {
-            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/mnist")
-        });
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../data/mnist"));
     if dir.exists() {
         Some(dir)
     } else if std::env::var("CB_REQUIRE_DATA").as_deref() == Ok("1") {
