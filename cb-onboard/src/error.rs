@@ -56,7 +56,9 @@ pub enum AgentError {
         found: usize,
     },
     /// A network has another precision than the one asked for.
-    #[error("{role} blob is {found}, {expected} was asked for")]
+    #[error(
+        "{role} blob is {found}, but the agent runs {expected} (both blobs must have one precision)"
+    )]
     Precision {
         /// Which network.
         role: Role,

@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use cb_onboard::{Precision, Scenario};
+use cb_onboard::{AgentError, Precision, Role, Scenario};
 use clap::{Parser, Subcommand, ValueEnum};
 use firmware_sim::decode::decode_all;
 use firmware_sim::report::{self, Report};
@@ -166,12 +166,15 @@ fn run(args: &RunArgs) -> Result<()> {
             (p.to_vec(), c.to_vec())
         }
     };
-    let names = match (&args.policy, &args.compressor) {
-        (Some(p), Some(c)) => format!("{} and {}", p.display(), c.display()),
-        _ => format!("the shipped {precision} agent"),
-    };
-    let sim = simulate::simulate(&policy, &compressor, &scenario)
-        .with_context(|| format!("running {names}"))?;
+    let sim = simulate::simulate(&policy, &compressor, &scenario).map_err(|e| {
+        let file = match (&args.policy, &args.compressor, blamed(&e)) {
+            (Some(p), _, Some(Role::Policy)) => p.display().to_string(),
+            (_, Some(c), Some(Role::Compressor)) => c.display().to_string(),
+            (Some(p), Some(c), None) => format!("{} and {}", p.display(), c.display()),
+            _ => format!("the shipped {precision} agent"),
+        };
+        anyhow::anyhow!("{file}: {e}")
+    })?;
     let (messages, stats) = decode_all(&sim.stream);
     let mut report = Report::from_stream(&messages, stats)?;
     report.compute = Some(report::compute(&sim.timing));
@@ -216,6 +219,18 @@ fn info() -> Result<()> {
         );
     }
     print(&text)
+}
+
+/// Which blob an error is about, to name its file.
+fn blamed(e: &AgentError) -> Option<Role> {
+    match e {
+        AgentError::Core { role, .. }
+        | AgentError::InputSize { role, .. }
+        | AgentError::Precision { role, .. } => Some(*role),
+        AgentError::NoPolicyHead | AgentError::Actions { .. } => Some(Role::Policy),
+        AgentError::NoCompressorHead => Some(Role::Compressor),
+        _ => None,
+    }
 }
 
 fn decode(file: &Path) -> Result<()> {
