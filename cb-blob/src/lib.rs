@@ -7,9 +7,11 @@
 //! there is one writer. [`random`] builds seeded random models of a given
 //! architecture, including the paper's Atari-sized compressor. [`quantise`]
 //! turns an f32 model into an int8 one by post-training quantisation with
-//! calibration observations.
+//! calibration observations. [`fileio`] holds the file and terminal
+//! conventions of the project's command-line tools.
 #![deny(missing_docs)]
 
+pub mod fileio;
 mod owned;
 pub mod quantise;
 pub mod random;

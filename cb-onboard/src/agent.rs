@@ -263,10 +263,20 @@ impl<'a> Agent<'a> {
                 (q.to_f32(), Some(q.0))
             }
         };
+        if !bonus.is_finite() {
+            // A KL that overflowed (a sigma underflowing to 0) scores nothing
+            // and changes no statistic; the record still reports it.
+            return Ok(Score {
+                bonus,
+                bonus_q16,
+                normalised: 0.0,
+                keep: false,
+            });
+        }
         self.normaliser.observe(&[bonus]).map_err(core)?;
         let normalised = self.normaliser.normalise(bonus);
         // The trigger ranks the raw bonus: a quantile is scale-free, and the
-        // normaliser's scale drifts for thousands of steps while the
+        // normaliser's scale drifts for hundreds of steps while the
         // discounted return fills up, which would push every later frame
         // below the quantile of the early ones.
         let keep = self.trigger.observe(bonus);

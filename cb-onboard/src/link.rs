@@ -2,7 +2,8 @@
 //! CRC-32 and COBS-framed (postcard's `CrcModifier` and `Cobs` flavours), so
 //! a ground station can find message boundaries in a byte stream (every
 //! frame ends with the only zero byte it contains), resynchronise after
-//! garbage and reject every corrupted frame.
+//! garbage and reject corrupted frames (all but about 2^-32 of random
+//! corruptions: the CRC-32's odds).
 //!
 //! Wire format of one frame: `COBS(postcard(Message) || crc32_le) || 0x00`,
 //! with CRC-32/ISO-HDLC (the zlib CRC) over the postcard bytes.
@@ -143,30 +144,34 @@ pub fn encode<'b>(msg: &Message<'_>, buf: &'b mut [u8]) -> Result<&'b mut [u8], 
 /// Why a frame was rejected.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FrameError {
-    /// Not valid COBS (or empty).
+    /// Not valid COBS (or empty, or holding a zero byte).
     Cobs,
     /// Shorter than a CRC.
     Short,
-    /// The CRC does not match (postcard's CRC flavour checked it).
+    /// The CRC does not match.
     Crc,
     /// The CRC matched but the bytes are not one whole message.
     Message,
 }
 
-/// Decode one frame (its bytes without the trailing zero) in place. Every
-/// error means the frame is dropped; a frame that decodes passed its CRC and
-/// was consumed to the last byte.
+/// Decode one frame (its bytes without the trailing zero) in place. The CRC
+/// is checked first, over the bytes as received, and the message must use
+/// every byte before it; every error means the frame is dropped.
 pub fn decode(frame: &mut [u8]) -> Result<Message<'_>, FrameError> {
+    if frame.is_empty() || frame.contains(&0) {
+        return Err(FrameError::Cobs);
+    }
     let n = cobs::decode_in_place(frame).map_err(|_| FrameError::Cobs)?;
     let body = frame.get(..n).ok_or(FrameError::Cobs)?;
-    if body.len() < 4 {
-        return Err(FrameError::Short);
+    let split = body.len().checked_sub(4).ok_or(FrameError::Short)?;
+    let (payload, crc) = body.split_at(split);
+    let crc = u32::from_le_bytes(crc.try_into().map_err(|_| FrameError::Short)?);
+    if CRC.checksum(payload) != crc {
+        return Err(FrameError::Crc);
     }
-    match postcard::take_from_bytes_crc32::<Message<'_>>(body, CRC.digest()) {
+    match postcard::take_from_bytes::<Message<'_>>(payload) {
         Ok((msg, [])) => Ok(msg),
-        Ok(_) => Err(FrameError::Message),
-        Err(postcard::Error::DeserializeBadCrc) => Err(FrameError::Crc),
-        Err(_) => Err(FrameError::Message),
+        _ => Err(FrameError::Message),
     }
 }
 
@@ -256,11 +261,20 @@ impl<S: ByteSink, const N: usize> Link<S, N> {
     }
 
     /// Send `msg` only if the bucket holds its size; returns whether it was
-    /// sent. A kept frame that is not sent is counted as dropped.
+    /// sent. A kept frame that is not sent (no budget, or larger than the
+    /// encoding buffer) is counted as dropped. A frame larger than one
+    /// second's budget is never sent.
     pub fn offer(&mut self, msg: &Message<'_>) -> Result<bool, AgentError> {
-        let len = encode(msg, &mut self.buf)?.len();
-        let cost = len as i64 * i64::from(self.config.step_hz);
         let is_frame = matches!(msg, Message::Frame(_));
+        let len = match encode(msg, &mut self.buf) {
+            Ok(frame) => frame.len(),
+            Err(_) if is_frame => {
+                self.stats.frames_dropped += 1;
+                return Ok(false);
+            }
+            Err(e) => return Err(e),
+        };
+        let cost = len as i64 * i64::from(self.config.step_hz);
         if self.tokens < cost {
             if is_frame {
                 self.stats.frames_dropped += 1;
@@ -337,6 +351,48 @@ mod tests {
             copy[..body.len()].copy_from_slice(body);
             assert_eq!(decode(&mut copy[..body.len()]).unwrap(), msg);
         }
+    }
+
+    #[test]
+    fn a_zero_inside_a_frame_is_rejected() {
+        let mut buf = [0u8; 128];
+        let frame = encode(&step(7), &mut buf).unwrap();
+        let n = frame.len() - 1;
+        let mut copy = [0u8; 128];
+        copy[..n].copy_from_slice(&frame[..n]);
+        copy[n] = 0;
+        copy[n + 1] = 5;
+        assert_eq!(decode(&mut copy[..n + 2]), Err(FrameError::Cobs));
+        assert_eq!(decode(&mut []), Err(FrameError::Cobs));
+    }
+
+    #[test]
+    fn a_corrupted_payload_is_a_crc_error_and_extra_bytes_a_message_error() {
+        let mut body = [0u8; 64];
+        let payload = postcard::to_slice(&step(7), &mut body).unwrap().len();
+        let crc = CRC.checksum(&body[..payload]);
+        let frame = |bytes: &[u8]| {
+            let mut out = [0u8; 80];
+            let n = cobs::encode(bytes, &mut out);
+            let mut v = [0u8; 80];
+            v[..n].copy_from_slice(&out[..n]);
+            (v, n)
+        };
+        let mut good = body;
+        good[payload..payload + 4].copy_from_slice(&crc.to_le_bytes());
+        let (mut f, n) = frame(&good[..payload + 4]);
+        assert_eq!(decode(&mut f[..n]), Ok(step(7)));
+        let mut bad = good;
+        bad[1] ^= 0x10;
+        let (mut f, n) = frame(&bad[..payload + 4]);
+        assert_eq!(decode(&mut f[..n]), Err(FrameError::Crc));
+        // a valid CRC over a message with a byte too many
+        let mut long = body;
+        long[payload] = 9;
+        let crc = CRC.checksum(&long[..payload + 1]);
+        long[payload + 1..payload + 5].copy_from_slice(&crc.to_le_bytes());
+        let (mut f, n) = frame(&long[..payload + 5]);
+        assert_eq!(decode(&mut f[..n]), Err(FrameError::Message));
     }
 
     #[test]

@@ -12,7 +12,7 @@
 //! "The P² algorithm for dynamic calculation of quantiles and histograms
 //! without storing observations", CACM 1985): five markers whose heights are
 //! adjusted by piecewise-parabolic interpolation as each value arrives. It
-//! needs constant memory (about 70 bytes) and constant time per value, has no
+//! needs constant memory (about 100 bytes) and constant time per value, has no
 //! bins to size in advance, and adapts as the bonus's scale drifts. With
 //! quantile `p`, the trigger keeps about `1 - p` of frames once warmed up; a
 //! CB agent should spend that share on clean novel frames, not on noise.
@@ -25,13 +25,12 @@ pub struct Trigger {
     warmup: u32,
     count: u32,
     /// Marker heights (the first five values, sorted, until warmed up).
-    q: [f32; 5],
-    /// Marker positions (1-based ranks).
-    n: [f32; 5],
-    /// Desired marker positions.
-    desired: [f32; 5],
+    q: [f64; 5],
+    /// Marker positions (1-based ranks; whole numbers, exact in f64 up to
+    /// 2^53 values).
+    n: [f64; 5],
     /// Increments of the desired positions per value.
-    step: [f32; 5],
+    step: [f64; 5],
 }
 
 impl Trigger {
@@ -41,14 +40,14 @@ impl Trigger {
         if !(p > 0.0 && p < 1.0) || warmup < 5 {
             return None;
         }
+        let p64 = f64::from(p);
         Some(Self {
             p,
             warmup,
             count: 0,
             q: [0.0; 5],
             n: [1.0, 2.0, 3.0, 4.0, 5.0],
-            desired: [1.0, 1.0 + 2.0 * p, 1.0 + 4.0 * p, 3.0 + 2.0 * p, 5.0],
-            step: [0.0, p / 2.0, p, (1.0 + p) / 2.0, 1.0],
+            step: [0.0, p64 / 2.0, p64, (1.0 + p64) / 2.0, 1.0],
         })
     }
 
@@ -64,7 +63,7 @@ impl Trigger {
 
     /// The current estimate of the quantile (`None` before five values).
     pub fn estimate(&self) -> Option<f32> {
-        (self.count >= 5).then_some(self.q[2])
+        (self.count >= 5).then_some(self.q[2] as f32)
     }
 
     /// Decide on `x` against the estimate so far (keep it when warmed up and
@@ -74,12 +73,12 @@ impl Trigger {
         if !x.is_finite() {
             return false;
         }
-        let keep = self.count >= self.warmup && self.estimate().is_some_and(|q| x > q);
-        self.add(x);
+        let keep = self.count >= self.warmup && self.count >= 5 && f64::from(x) > self.q[2];
+        self.add(f64::from(x));
         keep
     }
 
-    fn add(&mut self, x: f32) {
+    fn add(&mut self, x: f64) {
         let c = self.count as usize;
         self.count = self.count.saturating_add(1);
         if c < 5 {
@@ -87,7 +86,7 @@ impl Trigger {
                 *slot = x;
             }
             if c == 4 {
-                self.q.sort_unstable_by(f32::total_cmp);
+                self.q.sort_unstable_by(f64::total_cmp);
             }
             return;
         }
@@ -105,11 +104,11 @@ impl Trigger {
         for i in k + 1..5 {
             self.n[i] += 1.0;
         }
-        for i in 0..5 {
-            self.desired[i] += self.step[i];
-        }
+        // Desired positions from the count (not accumulated, so they do not
+        // drift): n'_i = 1 + (count - 1) * step_i.
+        let seen = f64::from(self.count) - 1.0;
         for i in 1..4 {
-            let d = self.desired[i] - self.n[i];
+            let d = 1.0 + seen * self.step[i] - self.n[i];
             let up = d >= 1.0 && self.n[i + 1] - self.n[i] > 1.0;
             let down = d <= -1.0 && self.n[i - 1] - self.n[i] < -1.0;
             if !(up || down) {
@@ -174,6 +173,23 @@ mod tests {
         assert!((rate - 0.1).abs() < 0.01, "{rate}");
         assert!(!t.observe(f32::NAN));
         assert_eq!(t.count(), 200 + n as u32);
+    }
+
+    #[test]
+    fn a_million_values_do_not_drift() {
+        let mut t = Trigger::new(0.9, 5).unwrap();
+        let mut rng = StdRng::seed_from_u64(9);
+        let n = 2_000_000;
+        let mut kept = 0;
+        for i in 0..n {
+            let k = t.observe(rng.random::<f32>());
+            if i >= n - 200_000 {
+                kept += usize::from(k);
+            }
+        }
+        assert!((t.estimate().unwrap() - 0.9).abs() < 0.005);
+        let rate = kept as f32 / 200_000.0;
+        assert!((rate - 0.1).abs() < 0.005, "{rate}");
     }
 
     #[test]

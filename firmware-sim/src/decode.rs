@@ -1,8 +1,9 @@
 //! Reading a telemetry stream back on the ground: split it at the zero bytes
 //! that end every COBS frame, decode each frame with its CRC, and keep going
 //! after anything that does not decode. A corrupted frame is skipped and
-//! counted, never misread: a frame is accepted only if its COBS encoding is
-//! valid, its CRC-32 matches and its bytes are exactly one message.
+//! counted: a frame is accepted only if its COBS encoding is valid, its
+//! CRC-32 matches and its bytes are exactly one message, so a random
+//! corruption is misread with probability about 2^-32.
 
 use cb_onboard::link::{self, EndRecord, FrameError, Hello, Message, StepRecord};
 use serde::Serialize;
@@ -121,9 +122,12 @@ impl StreamDecoder {
         self.stats
     }
 
-    /// End of stream: count what is left without a closing zero.
+    /// End of stream: count what is left without a closing zero (an
+    /// unfinished oversize run is already counted as oversize).
     pub fn finish(mut self) -> DecodeStats {
-        self.stats.trailing = self.buf.len() as u64;
+        if !self.overflowed {
+            self.stats.trailing = self.buf.len() as u64;
+        }
         self.stats
     }
 }

@@ -17,5 +17,4 @@ pub mod report;
 pub mod ship;
 pub mod simulate;
 
-mod atomic;
-pub use atomic::write_atomic;
+pub use cb_blob::fileio::write_atomic;

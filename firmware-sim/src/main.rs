@@ -3,7 +3,6 @@
 
 mod shipped;
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -17,7 +16,7 @@ use treasure_hunt::Onset;
 /// Run the shipped trained Treasure Hunt agent (policy + CB compressor)
 /// through the no_std onboard agent: world -> policy -> world -> KL bonus ->
 /// normaliser -> novelty trigger -> framed telemetry link. Without a
-/// subcommand, `run` with its defaults: a few seconds, no files needed.
+/// subcommand, `run` with its defaults: under a second, no files needed.
 #[derive(Parser)]
 #[command(version, args_conflicts_with_subcommands = true)]
 struct Cli {
@@ -79,7 +78,8 @@ struct RunArgs {
     /// Seed of the world (the agent's sampling seed is derived from it).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Link budget, bytes per second at 20 steps per second.
+    /// Link budget, bytes per second at 20 steps per second (a kept frame
+    /// is about 600 bytes: below that budget no frame is ever sent).
     #[arg(long, default_value_t = 2000)]
     budget: u32,
     /// A policy blob to use instead of the shipped one (with --compressor).
@@ -128,12 +128,9 @@ fn main() -> std::process::ExitCode {
 }
 
 /// Print to stdout; a closed pipe ends the program quietly (the outputs are
-/// already written).
+/// already written), a full one is an error.
 fn print(text: &str) -> Result<()> {
-    match std::io::stdout().lock().write_all(text.as_bytes()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
-        r => Ok(r.context("writing to stdout")?),
-    }
+    cb_blob::fileio::print(text).context("writing to stdout")
 }
 
 fn read(p: &Path) -> Result<Vec<u8>> {
@@ -179,11 +176,11 @@ fn run(args: &RunArgs) -> Result<()> {
     let mut report = Report::from_stream(&messages, stats)?;
     report.compute = Some(report::compute(&sim.timing));
     report.memory = Some(sim.memory);
-    write_atomic(&args.out.join("telemetry.bin"), &sim.stream)
-        .with_context(|| format!("writing {}", args.out.join("telemetry.bin").display()))?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    write_atomic(&args.out.join("telemetry.bin"), &sim.stream)?;
     let json = serde_json::to_string_pretty(&report)? + "\n";
-    write_atomic(&args.out.join("report.json"), json.as_bytes())
-        .with_context(|| format!("writing {}", args.out.join("report.json").display()))?;
+    write_atomic(&args.out.join("report.json"), json.as_bytes())?;
     print(&format!(
         "{}telemetry: {} ({} bytes), report: {}\n",
         report.to_text(),
@@ -355,7 +352,7 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
     }
     let json = serde_json::to_string_pretty(&results)? + "\n";
     let path = args.out.join("firmware.json");
-    write_atomic(&path, json.as_bytes()).with_context(|| format!("writing {}", path.display()))?;
+    write_atomic(&path, json.as_bytes())?;
     print(&format!("results: {}\n", path.display()))?;
     if !failed.is_empty() {
         bail!(

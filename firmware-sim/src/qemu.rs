@@ -125,7 +125,8 @@ pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
 pub struct Comparison {
     /// The two streams are the same bytes.
     pub identical: bool,
-    /// Steps whose actions differ.
+    /// Steps whose action, reward, distraction flag or trigger decision
+    /// differ (and steps missing from either stream).
     pub action_mismatches: usize,
     /// Largest relative difference of a bonus or normalised bonus.
     pub max_rel_diff: f64,
@@ -149,8 +150,10 @@ pub fn compare(host: &[u8], device: &[u8]) -> Comparison {
     let (h, d) = (steps(host), steps(device));
     let rel = |a: f32, b: f32| {
         let (a, b) = (f64::from(a), f64::from(b));
-        if a == b {
+        if a.to_bits() == b.to_bits() {
             0.0
+        } else if !(a.is_finite() && b.is_finite()) {
+            f64::INFINITY
         } else {
             (a - b).abs() / a.abs().max(b.abs()).max(1e-12)
         }
@@ -162,7 +165,14 @@ pub fn compare(host: &[u8], device: &[u8]) -> Comparison {
         steps: h.len().min(d.len()),
     };
     for (a, b) in h.iter().zip(&d) {
-        c.action_mismatches += usize::from(a.action != b.action);
+        // the f32 fallback accepts rounding in the bonus only: every
+        // decision (action, reward, distraction, trigger) must agree
+        c.action_mismatches += usize::from(
+            a.action != b.action
+                || a.reward.to_bits() != b.reward.to_bits()
+                || a.distracted != b.distracted
+                || a.keep != b.keep,
+        );
         c.max_rel_diff = c
             .max_rel_diff
             .max(rel(a.bonus, b.bonus))

@@ -60,6 +60,8 @@ pub struct Report {
     pub mean_bonus_clean: f64,
     /// Mean raw bonus on distracted frames, nats.
     pub mean_bonus_distracted: f64,
+    /// Steps whose bonus was not finite (left out of the means).
+    pub nonfinite_bonuses: usize,
     /// 10th, 50th and 90th percentiles of the raw bonus over all frames.
     pub bonus_percentiles: [f64; 3],
     /// Share of clean frames the trigger kept.
@@ -111,25 +113,30 @@ impl Report {
         let (mut sum, mut kept) = ([0.0f64; 2], [0usize; 2]);
         let mut frames = 0;
         let mut bonuses = Vec::new();
+        let mut nonfinite = 0;
         for m in messages {
             match m {
                 Decoded::Hello(h) => hello = Some(*h),
                 Decoded::End(e) => end = Some(*e),
                 Decoded::Frame { .. } => frames += 1,
                 Decoded::Step(s) => {
+                    items += f64::from(s.reward);
+                    if !s.bonus.is_finite() {
+                        nonfinite += 1;
+                        continue;
+                    }
                     let i = usize::from(s.distracted);
                     n[i] += 1;
                     sum[i] += f64::from(s.bonus);
                     kept[i] += usize::from(s.keep);
                     bonuses.push(f64::from(s.bonus));
-                    items += f64::from(s.reward);
                 }
             }
         }
         let hello = hello.ok_or(ReportError::NoHello)?;
         let end = end.ok_or(ReportError::NoEnd)?;
         let ratio = |a: f64, b: usize| if b > 0 { a / b as f64 } else { f64::NAN };
-        let steps = n[0] + n[1];
+        let steps = n[0] + n[1] + nonfinite;
         bonuses.sort_unstable_by(f64::total_cmp);
         let q = |p: f64| {
             let i = ((bonuses.len().max(1) - 1) as f64 * p).round() as usize;
@@ -144,6 +151,7 @@ impl Report {
             distracted_frames: n[1],
             mean_bonus_clean: ratio(sum[0], n[0]),
             mean_bonus_distracted: ratio(sum[1], n[1]),
+            nonfinite_bonuses: nonfinite,
             bonus_percentiles: [q(0.1), q(0.5), q(0.9)],
             trigger_rate_clean: ratio(kept[0] as f64, n[0]),
             trigger_rate_distracted: ratio(kept[1] as f64, n[1]),
@@ -213,6 +221,13 @@ impl Report {
             self.decode.decoded,
             self.decode.rejected()
         );
+        if self.nonfinite_bonuses > 0 {
+            let _ = writeln!(
+                s,
+                "{} steps had a non-finite bonus (not kept, left out of the means)",
+                self.nonfinite_bonuses
+            );
+        }
         if let Some(c) = &self.compute {
             let _ = writeln!(
                 s,

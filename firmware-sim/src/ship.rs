@@ -169,8 +169,7 @@ pub fn ship(
     }
     let json = serde_json::to_string_pretty(&manifest)? + "\n";
     // The manifest goes last: a folder with a manifest has all four blobs.
-    crate::write_atomic(&out.join("agent.json"), json.as_bytes())
-        .with_context(|| format!("writing {}", out.join("agent.json").display()))?;
+    crate::write_atomic(&out.join("agent.json"), json.as_bytes())?;
     Ok(manifest)
 }
 

@@ -1,5 +1,5 @@
 //! The trained agent that ships inside the binary: the blobs and manifest in
-//! `firmware-sim/agent/` (built by `firmware-sim ship`; `agent.json` gives
+//! `firmware-sim/agent/` (built by the `ship-agent` binary; `agent.json` gives
 //! the commands), embedded with `include_bytes!` so the main job needs no
 //! files. The firmware embeds the same files.
 

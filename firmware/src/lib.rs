@@ -120,7 +120,9 @@ pub fn paint_stack() {
 }
 
 /// Peak stack use since [`paint_stack`], bytes: from the top of RAM down to
-/// the lowest word whose pattern was overwritten.
+/// the lowest word whose pattern was overwritten. An overestimate by at most
+/// the 256-byte margin left unpainted below the stack pointer, and it counts
+/// the stack of the `hprintln!` calls made before it is read.
 pub fn stack_peak() -> usize {
     let bottom = &raw mut __sheap as usize;
     let top = &raw const _stack_start as usize;

@@ -223,7 +223,9 @@ impl WorldConfig {
         match self.onset {
             Onset::None => {}
             Onset::Movement { still_steps: 0 } => return bad(ConfigError::StillSteps),
-            Onset::Location { radius } if radius >= self.grid => {
+            // within `radius` of a corner on both axes covers every cell
+            // once 2 * radius + 2 >= grid
+            Onset::Location { radius } if 2 * u64::from(radius) + 2 >= u64::from(self.grid) => {
                 return bad(ConfigError::Radius {
                     radius,
                     grid: self.grid,
