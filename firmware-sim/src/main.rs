@@ -134,15 +134,10 @@ fn print(text: &str) -> Result<()> {
 }
 
 fn read(p: &Path) -> Result<Vec<u8>> {
-    let meta = std::fs::metadata(p).with_context(|| format!("reading {}", p.display()))?;
-    if meta.len() > 64 << 20 {
-        bail!(
-            "{} is {} bytes, more than a blob can be (64 MiB)",
-            p.display(),
-            meta.len()
-        );
-    }
-    std::fs::read(p).with_context(|| format!("reading {}", p.display()))
+    Ok(cb_blob::fileio::read_bounded(
+        p,
+        cb_blob::fileio::MAX_BLOB_BYTES,
+    )?)
 }
 
 fn run(args: &RunArgs) -> Result<()> {

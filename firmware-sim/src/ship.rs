@@ -160,12 +160,12 @@ pub fn ship(
         firmware_f32: record(&policy, &compressor, &fw)?,
         firmware_int8: record(&policy_q, &compressor_q, &fw)?,
     };
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     for (name, bytes) in BLOBS
         .iter()
         .zip([&policy, &compressor, &policy_q, &compressor_q])
     {
-        crate::write_atomic(&out.join(name), bytes)
-            .with_context(|| format!("writing {}", out.join(name).display()))?;
+        crate::write_atomic(&out.join(name), bytes)?;
     }
     let json = serde_json::to_string_pretty(&manifest)? + "\n";
     // The manifest goes last: a folder with a manifest has all four blobs.

@@ -207,6 +207,10 @@ fn bad_input_is_a_one_line_error() {
     assert_eq!(o.status.code(), Some(2));
     let o = bin().arg("decode").arg(&junk).output().unwrap();
     assert_eq!(o.status.code(), Some(1));
+    // an endless file is refused after the size limit, not read forever
+    let o = bin().args(["decode", "/dev/zero"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("more than"));
 }
 
 #[test]

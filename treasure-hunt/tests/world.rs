@@ -296,3 +296,20 @@ fn config_reads_from_toml_like_serde_with_defaults() {
     assert_eq!(partial.episode_steps, 3000);
     assert!(serde_json::from_str::<WorldConfig>(r#"{"gird": 10}"#).is_err());
 }
+
+#[test]
+fn onset_names_parse_as_every_command_spells_them() {
+    assert_eq!("none".parse::<Onset>(), Ok(Onset::None));
+    assert_eq!("movement".parse::<Onset>(), Ok(Onset::MOVEMENT));
+    assert_eq!("location".parse::<Onset>(), Ok(Onset::LOCATION));
+    assert_eq!(
+        "bernoulli:0.25".parse::<Onset>(),
+        Ok(Onset::Bernoulli { p: 0.25 })
+    );
+    for bad in ["sideways", "bernoulli:2", "bernoulli:x", "Movement", ""] {
+        assert!(bad.parse::<Onset>().is_err(), "{bad:?}");
+    }
+    for o in [Onset::None, Onset::MOVEMENT, Onset::LOCATION] {
+        assert_eq!(o.name().parse::<Onset>(), Ok(o));
+    }
+}
