@@ -63,13 +63,18 @@ pub fn quantise_and_report(
     let data = idx::load_dir(data_dir)?;
     let f32_bytes = f32_blob.to_bytes()?;
     let fm = cb_core::Model::from_bytes(&f32_bytes)?;
-    if fm.input_len() != data.train.images.rows * data.train.images.cols {
+    let input = &f32_blob.architecture.input;
+    if input.channels != 1 {
         return Err(TrainError::Config(format!(
-            "the model takes {} pixels, the images have {}",
-            fm.input_len(),
-            data.train.images.rows * data.train.images.cols
+            "the model takes {} channels; IDX images have 1",
+            input.channels
         )));
     }
+    data.require_image_size(
+        usize::from(input.height),
+        usize::from(input.width),
+        data_dir,
+    )?;
     let calib = images(&data.train, calibration);
     let q = cb_blob::quantise::quantise(f32_blob, &calib)?;
     let int8_bytes = q.to_bytes()?;

@@ -151,18 +151,65 @@ fn find(dir: &Path, stem: &str) -> Result<PathBuf, TrainError> {
     })
 }
 
-/// Load a data set in the standard four-file layout from `dir`.
+impl Dataset {
+    /// Check that both splits hold images of `height x width` (the model's
+    /// input), naming the split and its size otherwise; `dir` is the folder
+    /// the data came from.
+    pub fn require_image_size(
+        &self,
+        height: usize,
+        width: usize,
+        dir: &Path,
+    ) -> Result<(), TrainError> {
+        for (name, split) in [("training", &self.train), ("test", &self.test)] {
+            let i = &split.images;
+            if (i.rows, i.cols) != (height, width) {
+                return Err(bad(
+                    dir,
+                    format!(
+                        "the {name} images are {}x{}, the model takes {height}x{width}",
+                        i.rows, i.cols
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Classes of MNIST and Fashion-MNIST: every label is in `0..CLASSES`.
+pub const CLASSES: u8 = 10;
+
+/// Check that every label of `split` (read from `path`) is a class
+/// `0..CLASSES`; the error names the first bad label and its index.
+pub fn check_labels(split: &Split, path: &Path) -> Result<(), TrainError> {
+    match split.labels.iter().position(|&l| l >= CLASSES) {
+        None => Ok(()),
+        Some(i) => Err(bad(
+            path,
+            format!(
+                "label {} at index {i} is not a class 0-{}",
+                split.labels[i],
+                CLASSES - 1
+            ),
+        )),
+    }
+}
+
+/// Load a data set in the standard four-file layout from `dir`, with every
+/// label checked to be one of the 10 classes.
 pub fn load_dir(dir: &Path) -> Result<Dataset, TrainError> {
-    Ok(Dataset {
-        train: load_split(
-            &find(dir, "train-images-idx3-ubyte")?,
-            &find(dir, "train-labels-idx1-ubyte")?,
-        )?,
-        test: load_split(
-            &find(dir, "t10k-images-idx3-ubyte")?,
-            &find(dir, "t10k-labels-idx1-ubyte")?,
-        )?,
-    })
+    let mut splits = Vec::new();
+    for stem in ["train", "t10k"] {
+        let images = find(dir, &format!("{stem}-images-idx3-ubyte"))?;
+        let labels = find(dir, &format!("{stem}-labels-idx1-ubyte"))?;
+        let split = load_split(&images, &labels)?;
+        check_labels(&split, &labels)?;
+        splits.push(split);
+    }
+    let test = splits.pop().ok_or(TrainError::Internal("two splits"))?;
+    let train = splits.pop().ok_or(TrainError::Internal("two splits"))?;
+    Ok(Dataset { train, test })
 }
 
 #[cfg(test)]
@@ -205,6 +252,29 @@ mod tests {
         std::fs::write(&l, idx(&[3], &[0, 1, 2])).unwrap();
         let e = load_split(&i, &l).unwrap_err().to_string();
         assert!(e.contains("3 labels for 2 images"), "{e}");
+    }
+
+    #[test]
+    fn labels_outside_the_ten_classes_are_errors_with_their_index() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        for (stem, labels) in [("train", [0u8, 9, 3]), ("t10k", [1, 200, 2])] {
+            std::fs::write(
+                d.join(format!("{stem}-images-idx3-ubyte")),
+                idx(&[3, 1, 1], &[0, 1, 2]),
+            )
+            .unwrap();
+            std::fs::write(
+                d.join(format!("{stem}-labels-idx1-ubyte")),
+                idx(&[3], &labels),
+            )
+            .unwrap();
+        }
+        let e = load_dir(d).unwrap_err().to_string();
+        assert!(
+            e.contains("label 200 at index 1") && e.contains("t10k-labels"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -328,31 +328,14 @@ pub struct Prepared {
 }
 
 impl Prepared {
-    /// Convert a loaded data set.
-    pub fn new(data: &Dataset) -> Result<Self, TrainError> {
+    /// Convert a loaded data set (from `dir`; its labels were checked on
+    /// load).
+    pub fn new(data: &Dataset, dir: &std::path::Path) -> Result<Self, TrainError> {
+        data.require_image_size(28, 28, dir)?;
         let g = Geometry {
-            height: data.train.images.rows,
-            width: data.train.images.cols,
+            height: 28,
+            width: 28,
         };
-        if g.height != 28
-            || g.width != 28
-            || data.test.images.rows != 28
-            || data.test.images.cols != 28
-        {
-            return Err(TrainError::Config(format!(
-                "the experiment's compressor takes 28x28 images, not {}x{}",
-                g.height, g.width
-            )));
-        }
-        if data
-            .train
-            .labels
-            .iter()
-            .chain(&data.test.labels)
-            .any(|&l| l > 9)
-        {
-            return Err(TrainError::Config("labels must be 0-9".into()));
-        }
         let f = |p: &[u8]| p.iter().map(|&v| f32::from(v) / 255.0).collect::<Vec<_>>();
         Ok(Self {
             train: f(&data.train.images.pixels),
@@ -626,9 +609,10 @@ pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<report::Summary, Tr
     if opts.jobs == 0 {
         return Err(TrainError::Config("--jobs must be at least 1".into()));
     }
-    let data = Prepared::new(&idx::load_dir(&opts.data_dir)?)?;
+    let data = Prepared::new(&idx::load_dir(&opts.data_dir)?, &opts.data_dir)?;
     let cells = opts.out.join("cells");
     std::fs::create_dir_all(&cells).map_err(|e| TrainError::io(&cells, e))?;
+    let _lock = crate::out_lock::OutLock::folder(&opts.out)?;
     let config_path = opts.out.join("config.json");
     if let Ok(text) = std::fs::read_to_string(&config_path) {
         let old: NoveltyConfig = serde_json::from_str(&text).map_err(|e| TrainError::Data {
