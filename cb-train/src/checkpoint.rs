@@ -1,9 +1,14 @@
 //! Checkpoints: a folder with the network (burn's burnpack), the Adam state
 //! (burnpack) and a human-readable `meta.json` (architecture, observation
-//! statistics, step, configuration). Written to a temporary folder that is then
-//! renamed into place, so a run killed mid-write never leaves a corrupt one.
+//! statistics, step, configuration, and the size and SHA-256 of each
+//! burnpack, checked on load). Written to a staging folder that then
+//! replaces the old one whole ([`crate::atomic_dir`]), so a run killed
+//! mid-write never leaves a corrupt or mixed one.
 
-use std::path::{Path, PathBuf};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use sha2::{Digest, Sha256};
 
 use burn::module::Module;
 use burn::optim::ModuleOptimizer;
@@ -30,7 +35,35 @@ pub struct Meta {
     pub beta: f64,
     /// Observation clip range.
     pub clip: f32,
+    /// Training epochs completed so far (a resumed run's log continues from
+    /// here).
+    #[serde(default)]
+    pub epochs: u64,
+    /// Size and SHA-256 of every other file of the checkpoint.
+    #[serde(default)]
+    pub files: BTreeMap<String, FileSum>,
 }
+
+/// Size and hash of one checkpoint file.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileSum {
+    /// Bytes.
+    pub bytes: u64,
+    /// SHA-256, hex.
+    pub sha256: String,
+}
+
+fn sum(path: &Path) -> Result<FileSum, TrainError> {
+    let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
+    let hash = Sha256::digest(&bytes);
+    Ok(FileSum {
+        bytes: bytes.len() as u64,
+        sha256: hash.iter().map(|b| format!("{b:02x}")).collect(),
+    })
+}
+
+/// The checkpoint's data files.
+const FILES: [&str; 2] = ["model.bpk", "optim.bpk"];
 
 fn err(path: &Path, reason: impl std::fmt::Display) -> TrainError {
     TrainError::Checkpoint {
@@ -46,29 +79,22 @@ pub fn save(
     optim: &ModuleOptimizer,
     meta: &Meta,
 ) -> Result<(), TrainError> {
-    let tmp = with_suffix(dir, "tmp");
-    if tmp.exists() {
-        std::fs::remove_dir_all(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
-    }
-    std::fs::create_dir_all(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
+    let tmp = crate::atomic_dir::staging(dir)?;
     net.clone()
         .save_file(tmp.join("model.bpk"))
         .map_err(|e| err(dir, format!("saving the network: {e:?}")))?;
     optim
         .save(tmp.join("optim.bpk"))
         .map_err(|e| err(dir, format!("saving the optimiser: {e:?}")))?;
-    let json = serde_json::to_string_pretty(meta).map_err(|e| err(dir, e))?;
-    std::fs::write(tmp.join("meta.json"), json)
+    let mut meta = meta.clone();
+    meta.files = FILES
+        .iter()
+        .map(|f| Ok((f.to_string(), sum(&tmp.join(f))?)))
+        .collect::<Result<_, TrainError>>()?;
+    let json = serde_json::to_string_pretty(&meta).map_err(|e| err(dir, e))?;
+    cb_blob::fileio::write_atomic(&tmp.join("meta.json"), json.as_bytes())
         .map_err(|e| TrainError::io(tmp.join("meta.json"), e))?;
-    let old = with_suffix(dir, "old");
-    if dir.exists() {
-        std::fs::rename(dir, &old).map_err(|e| TrainError::io(dir, e))?;
-    }
-    std::fs::rename(&tmp, dir).map_err(|e| TrainError::io(dir, e))?;
-    if old.exists() {
-        std::fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
-    }
-    Ok(())
+    crate::atomic_dir::commit(&tmp, dir)
 }
 
 /// Load a checkpoint onto `device`: the network, the optimiser state (into
@@ -78,10 +104,29 @@ pub fn load(
     optim: ModuleOptimizer,
     device: &Device,
 ) -> Result<(CbNet, ModuleOptimizer, Meta), TrainError> {
+    crate::atomic_dir::recover(dir)?;
     let meta_path = dir.join("meta.json");
     let json = std::fs::read_to_string(&meta_path).map_err(|e| TrainError::io(&meta_path, e))?;
     let meta: Meta =
         serde_json::from_str(&json).map_err(|e| err(dir, format!("meta.json: {e}")))?;
+    for f in FILES {
+        let want = meta.files.get(f).ok_or_else(|| {
+            err(
+                dir,
+                format!("meta.json has no checksum for {f} (a checkpoint from an older cb-train)"),
+            )
+        })?;
+        let got = sum(&dir.join(f))?;
+        if &got != want {
+            return Err(err(
+                dir,
+                format!(
+                    "{f} is damaged or replaced: {} bytes with SHA-256 {}, meta.json records {} bytes with {}",
+                    got.bytes, got.sha256, want.bytes, want.sha256
+                ),
+            ));
+        }
+    }
     let net = CbNet::new(&meta.architecture, meta.decoder_out, device)?
         .try_load_file(dir.join("model.bpk"))
         .map_err(|e| err(dir, format!("model.bpk: {e:?}")))?;
@@ -89,11 +134,4 @@ pub fn load(
         .load(dir.join("optim.bpk"))
         .map_err(|e| err(dir, format!("optim.bpk: {e:?}")))?;
     Ok((net, optim, meta))
-}
-
-fn with_suffix(dir: &Path, suffix: &str) -> PathBuf {
-    let mut s = dir.as_os_str().to_owned();
-    s.push(".");
-    s.push(suffix);
-    PathBuf::from(s)
 }

@@ -9,13 +9,14 @@ pub enum TrainError {
     /// Writing or reading a blob failed.
     #[error(transparent)]
     Blob(#[from] cb_blob::BlobError),
-    /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    /// A file could not be read or written. (The I/O error is part of the
+    /// message, not a separate cause, so a printed chain names it once.)
+    #[error("{path}: {error}")]
     Io {
         /// The file.
         path: std::path::PathBuf,
         /// What went wrong.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// A data file is malformed.
     #[error("{path}: {reason}")]
@@ -36,6 +37,40 @@ pub enum TrainError {
     /// A configuration value is out of range.
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// Training produced a non-finite loss: the settings (learning rate,
+    /// beta) make it diverge.
+    #[error(
+        "training diverged at step {step}: the {what} is not finite (lower the learning rate or beta)"
+    )]
+    Diverged {
+        /// The optimiser step.
+        step: u64,
+        /// Which quantity.
+        what: &'static str,
+    },
+    /// The settings would need more memory than allowed.
+    #[error(
+        "the settings need about {needed_mib} MiB ({what}), more than the limit of {limit_mib} MiB (raise it with --max-memory-mib)"
+    )]
+    TooMuchMemory {
+        /// Estimated need.
+        needed_mib: u64,
+        /// The limit.
+        limit_mib: u64,
+        /// What dominates the estimate.
+        what: String,
+    },
+    /// The Treasure Hunt world rejected a setting or an input.
+    #[error("world: {0}")]
+    World(#[from] treasure_hunt::WorldError),
+    /// Another process holds the output folder.
+    #[error(
+        "{path} is in use by another cb-train process (lock file {path}/.lock); wait for it or choose another --out"
+    )]
+    Locked {
+        /// The folder.
+        path: std::path::PathBuf,
+    },
     /// A broken invariant inside the trainer (a bug).
     #[error("internal error: {0}")]
     Internal(&'static str),
@@ -43,10 +78,10 @@ pub enum TrainError {
 
 impl TrainError {
     /// Wrap an I/O error with the path it concerns.
-    pub fn io(path: impl Into<std::path::PathBuf>, source: std::io::Error) -> Self {
+    pub fn io(path: impl Into<std::path::PathBuf>, error: std::io::Error) -> Self {
         Self::Io {
             path: path.into(),
-            source,
+            error,
         }
     }
 }

@@ -7,6 +7,7 @@
 //! Hunt ([`rl`]).
 #![deny(missing_docs)]
 
+pub mod atomic_dir;
 pub mod bench;
 pub mod checkpoint;
 pub mod data;
@@ -18,6 +19,7 @@ pub mod model;
 pub mod novelty;
 pub mod novelty_demo;
 pub mod obs_stats;
+pub mod out_lock;
 pub mod plot;
 pub mod quant_export;
 pub mod rl;

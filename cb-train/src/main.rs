@@ -8,6 +8,25 @@ use cb_core::blob::Preprocess;
 use cb_train::{checkpoint, export, novelty_demo, train::TrainConfig};
 use clap::{Parser, Subcommand};
 
+/// `println!` for results: a closed stdout ends the program quietly (what
+/// the command produces is written before it prints), a full one is an
+/// error (see `cb_blob::fileio`).
+macro_rules! say {
+    ($($arg:tt)*) => {
+        say_raw(&(format!($($arg)*) + "\n"))?
+    };
+}
+
+/// Print `text` as it is (see [`say!`]).
+fn say_raw(text: &str) -> Result<()> {
+    cb_blob::fileio::print(text).context("writing to stdout")
+}
+
+/// [`cb_blob::fileio::write_atomic`], with the error as an `anyhow` one.
+fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
+    Ok(cb_blob::fileio::write_atomic(path, bytes)?)
+}
+
 #[derive(Parser)]
 #[command(
     version,
@@ -197,6 +216,9 @@ struct TreasureHuntArgs {
     /// Train nothing: write the report from the runs already finished.
     #[arg(long)]
     report_only: bool,
+    /// Refuse settings whose estimated memory is above this many MiB.
+    #[arg(long, default_value_t = cb_train::rl::config::DEFAULT_MAX_MEMORY_MIB)]
+    max_memory_mib: u64,
 }
 
 #[derive(clap::Args)]
@@ -293,11 +315,14 @@ fn run(cli: Cli) -> Result<()> {
                 resume,
             };
             let r = novelty_demo::run(&cfg)?;
-            println!(
+            say!(
                 "trained on {} images ({} of digit {rare}) in {:.1} s, final loss {:.3}",
-                r.train_images, r.rare_train_images, r.train_seconds, r.final_loss
+                r.train_images,
+                r.rare_train_images,
+                r.train_seconds,
+                r.final_loss
             );
-            println!("mean KL bonus on held-out test digits (cb-core, nats):");
+            say!("mean KL bonus on held-out test digits (cb-core, nats):");
             for (d, kl) in r.mean_kl_by_class.iter().enumerate() {
                 let tag = if d == usize::from(rare) {
                     "  <- rare"
@@ -306,9 +331,9 @@ fn run(cli: Cli) -> Result<()> {
                 } else {
                     ""
                 };
-                println!("  digit {d}: {kl:.3}{tag}");
+                say!("  digit {d}: {kl:.3}{tag}");
             }
-            println!(
+            say!(
                 "rare / common = {:.2}: the rare digit scores higher. Results in {}",
                 r.rare_kl / r.common_kl,
                 out.display()
@@ -322,6 +347,11 @@ fn run(cli: Cli) -> Result<()> {
             calibration_count,
             heldout_count,
         } => {
+            if precision == Precision::Int8 && calibration.is_none() {
+                anyhow::bail!(
+                    "--precision int8 needs --calibration <IDX folder> (e.g. data/mnist)"
+                );
+            }
             let device = Device::flex();
             let (net, _, meta) =
                 checkpoint::load(&dir, burn::optim::AdamConfig::new().init(), &device)?;
@@ -333,8 +363,10 @@ fn run(cli: Cli) -> Result<()> {
                     clip: meta.clip,
                 },
             )?;
-            let bytes = match precision {
-                Precision::F32 => blob.to_bytes()?,
+            // Everything is computed, then written (atomically), then printed:
+            // a closed stdout loses nothing.
+            let (bytes, report) = match precision {
+                Precision::F32 => (blob.to_bytes()?, None),
                 Precision::Int8 => {
                     let data = calibration.context(
                         "--precision int8 needs --calibration <IDX folder> (e.g. data/mnist)",
@@ -345,32 +377,33 @@ fn run(cli: Cli) -> Result<()> {
                         calibration_count,
                         heldout_count,
                     )?;
-                    println!(
-                        "int8: {} B vs f32 {} B ({:.1}%), {} parameters",
-                        r.int8_bytes,
-                        r.f32_bytes,
-                        100.0 * r.size_ratio,
-                        r.params
-                    );
-                    println!(
-                        "bonus on {} held-out images (mean f32 {:.3} nats): int8 max |err| {:.4}, mean |err| {:.4}, Spearman {:.5}; integer-only Spearman {:.5}, max rel. diff to dequantised {:.2e}",
-                        r.heldout_images,
-                        r.mean_bonus_f32,
-                        r.max_abs_error,
-                        r.mean_abs_error,
-                        r.spearman,
-                        r.spearman_fixed,
-                        r.fixed_max_rel_error
-                    );
-                    let report = out.with_extension("report.json");
-                    std::fs::write(&report, serde_json::to_string_pretty(&r)?)
-                        .with_context(|| format!("writing {}", report.display()))?;
-                    println!("report: {}", report.display());
-                    bytes
+                    (bytes, Some(r))
                 }
             };
-            std::fs::write(&out, &bytes).with_context(|| format!("writing {}", out.display()))?;
-            println!("wrote {} ({} bytes)", out.display(), bytes.len());
+            write_atomic(&out, &bytes)?;
+            if let Some(r) = report {
+                let path = out.with_extension("report.json");
+                write_atomic(&path, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
+                say!(
+                    "int8: {} B vs f32 {} B ({:.1}%), {} parameters",
+                    r.int8_bytes,
+                    r.f32_bytes,
+                    100.0 * r.size_ratio,
+                    r.params
+                );
+                say!(
+                    "bonus on {} held-out images (mean f32 {:.3} nats): int8 max |err| {:.4}, mean |err| {:.4}, Spearman {:.5}; integer-only Spearman {:.5}, max rel. diff to dequantised {:.2e}",
+                    r.heldout_images,
+                    r.mean_bonus_f32,
+                    r.max_abs_error,
+                    r.mean_abs_error,
+                    r.spearman,
+                    r.spearman_fixed,
+                    r.fixed_max_rel_error
+                );
+                say!("report: {}", path.display());
+            }
+            say!("wrote {} ({} bytes)", out.display(), bytes.len());
         }
         Command::Bench {
             rounds,
@@ -381,13 +414,19 @@ fn run(cli: Cli) -> Result<()> {
                 anyhow::bail!("--rounds and --per-round must be at least 1");
             }
             let peak = cb_train::bench::PEAK_MACS_PER_S;
-            println!(
+            say!(
                 "peak: {:.1} GMAC/s per core (2.6 GHz nominal x 2 FMA ports x 8 AVX2 f32 lanes)",
                 peak / 1e9
             );
-            println!(
+            say!(
                 "{:<12} {:>10} {:>12} {:>12} {:>8} {:>14} {:>14}",
-                "model", "MACs", "burn (us)", "cb-core (us)", "ratio", "burn GMAC/s", "core GMAC/s"
+                "model",
+                "MACs",
+                "burn (us)",
+                "cb-core (us)",
+                "ratio",
+                "burn GMAC/s",
+                "core GMAC/s"
             );
             let mut rows = Vec::new();
             for (name, arch) in [
@@ -396,7 +435,7 @@ fn run(cli: Cli) -> Result<()> {
             ] {
                 let r = cb_train::bench::bench_model(name, &arch, rounds, per_round)?;
                 let g = |us: f64| r.macs as f64 / us / 1e3;
-                println!(
+                say!(
                     "{:<12} {:>10} {:>12.1} {:>12.1} {:>7.2}x {:>8.2} ({:>3.0}%) {:>8.2} ({:>3.0}%)",
                     r.model,
                     r.macs,
@@ -410,7 +449,7 @@ fn run(cli: Cli) -> Result<()> {
                 );
                 rows.push(r);
             }
-            println!("ratio = burn latency / cb-core latency (above 1: cb-core is faster)");
+            say!("ratio = burn latency / cb-core latency (above 1: cb-core is faster)");
             if let Some(path) = csv {
                 let mut w = ::csv::Writer::from_path(&path)?;
                 for r in &rows {
@@ -420,8 +459,7 @@ fn run(cli: Cli) -> Result<()> {
             }
         }
         Command::Inspect { blob } => {
-            let bytes =
-                std::fs::read(&blob).with_context(|| format!("reading {}", blob.display()))?;
+            let bytes = cb_blob::fileio::read_bounded(&blob, cb_blob::fileio::MAX_BLOB_BYTES)?;
             let decoded = cb_core::blob::decode(&bytes)
                 .with_context(|| format!("{} is not a readable blob", blob.display()))?;
             let (precision, params, macs, scratch) = match decoded.precision {
@@ -443,23 +481,25 @@ fn run(cli: Cli) -> Result<()> {
                 }
             };
             let a = &decoded.architecture;
-            println!(
+            say!(
                 "{}: loads in cb-core (format version {}, {precision})",
                 blob.display(),
                 decoded.version
             );
-            println!(
+            say!(
                 "input: {} x {} x {}",
-                a.input.channels, a.input.height, a.input.width
+                a.input.channels,
+                a.input.height,
+                a.input.width
             );
             for (i, l) in a.layers.iter().enumerate() {
-                println!("  layer {i}: {l:?}");
+                say!("  layer {i}: {l:?}");
             }
-            println!("heads: {:?}", a.heads);
-            println!("bytes: {}", bytes.len());
-            println!("parameters: {params}");
-            println!("MACs per forward pass: {macs}");
-            println!("scratch: {scratch}");
+            say!("heads: {:?}", a.heads);
+            say!("bytes: {}", bytes.len());
+            say!("parameters: {params}");
+            say!("MACs per forward pass: {macs}");
+            say!("scratch: {scratch}");
         }
         Command::Novelty(args) => novelty(args)?,
         Command::TreasureHunt(args) => treasure_hunt(args)?,
@@ -477,14 +517,14 @@ fn run(cli: Cli) -> Result<()> {
                 rounds,
                 &out.join("runs"),
             )?;
-            println!(
+            say!(
                 "| method | steps/s (median of rounds) | rounds | vs PPO alone (across runs) | \
                  update / (update - bonus) (within runs) |"
             );
-            println!("| --- | ---: | --- | ---: | ---: |");
+            say!("| --- | ---: | --- | ---: | ---: |");
             for s in &speeds {
                 let r: Vec<String> = s.rounds.iter().map(|v| format!("{v:.0}")).collect();
-                println!(
+                say!(
                     "| {} | {:.0} | {} | {:.2}x | {:.2}x |",
                     s.method,
                     s.steps_per_sec,
@@ -494,14 +534,14 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
             cb_train::json_file::write_json(&out.join("bench.json"), &speeds)?;
-            println!("written: {}", out.join("bench.json").display());
+            say!("written: {}", out.join("bench.json").display());
         }
         Command::Data {
             command: DataCommand::Fetch { dataset, dir },
         } => {
             let source: cb_train::data::fetch::Source = dataset.parse()?;
             for path in cb_train::data::fetch::fetch(source, &dir)? {
-                println!("ok (SHA-256 verified): {}", path.display());
+                say!("ok (SHA-256 verified): {}", path.display());
             }
         }
     }
@@ -523,6 +563,7 @@ fn treasure_hunt(args: TreasureHuntArgs) -> Result<()> {
         RlMode::Smoke => (ExperimentConfig::smoke(rl), "smoke"),
         RlMode::Standard => (ExperimentConfig::standard(rl), "standard"),
     };
+    exp.max_memory_mib = args.max_memory_mib;
     if let Some(m) = args.methods {
         exp.methods = m;
     }
@@ -535,10 +576,9 @@ fn treasure_hunt(args: TreasureHuntArgs) -> Result<()> {
     if let Some(o) = args.onsets {
         exp.onsets = o
             .iter()
-            .map(|name| match name.as_str() {
-                "movement" => Ok(Onset::MOVEMENT),
-                "location" => Ok(Onset::LOCATION),
-                other => anyhow::bail!("unknown onset {other:?} (movement or location)"),
+            .map(|name| {
+                name.parse::<Onset>()
+                    .with_context(|| format!("--onsets {name:?}"))
             })
             .collect::<Result<_>>()?;
     }
@@ -550,15 +590,15 @@ fn treasure_hunt(args: TreasureHuntArgs) -> Result<()> {
     } else {
         experiment::run(&exp, &out, args.jobs, true)?
     };
-    println!(
+    say!(
         "{} of {} runs done ({} now, {:.0} s wall)",
         outcome.summaries.len(),
         outcome.total,
         outcome.run_now,
         outcome.seconds
     );
-    print!("{}", outcome.table);
-    println!("report: {}", out.join("report.md").display());
+    say_raw(&outcome.table)?;
+    say!("report: {}", out.join("report.md").display());
     Ok(())
 }
 
@@ -610,13 +650,17 @@ fn novelty(args: NoveltyArgs) -> Result<()> {
     };
     require_data(&opts.data_dir, &args.dataset)?;
     let s = experiment::run(&cfg, &opts)?;
-    println!(
+    say!(
         "{}: {} of {} cells done ({} now, {:.0} s wall)",
-        s.dataset, s.cells_done, s.cells_total, s.cells_run_now, s.run_seconds
+        s.dataset,
+        s.cells_done,
+        s.cells_total,
+        s.cells_run_now,
+        s.run_seconds
     );
-    print!("{}", cb_train::novelty::report::table1_markdown(&cfg, &s));
+    say_raw(&cb_train::novelty::report::table1_markdown(&cfg, &s))?;
     for c in &s.fig3 {
-        println!(
+        say!(
             "Fig. 3 class {}: KL {:?} over p_t {:?}; Spearman {:.2}, non-increasing: {}",
             c.target,
             c.mean_kl
@@ -628,6 +672,6 @@ fn novelty(args: NoveltyArgs) -> Result<()> {
             c.non_increasing
         );
     }
-    println!("report: {}", opts.out.join("report.md").display());
+    say!("report: {}", opts.out.join("report.md").display());
     Ok(())
 }

@@ -116,24 +116,15 @@ impl CbNet {
         })
     }
 
-    /// [`CbNet::new`] with burn's generator seeded by `seed`, reproducibly even
-    /// when other threads build networks at the same time: seeding, drawing and
-    /// materialising the (lazily initialised) parameters happen under one
-    /// process-wide lock.
+    /// [`CbNet::new`] with burn's generator seeded by `seed` (see
+    /// [`seeded`]).
     pub fn new_seeded(
         arch: &Architecture,
         decoder_out: Option<usize>,
         device: &Device,
         seed: u64,
     ) -> Result<Self, TrainError> {
-        static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _guard = LOCK
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        device.seed(seed);
-        let net = Self::new(arch, decoder_out, device)?;
-        net.visit(&mut Materialise);
-        Ok(net)
+        seeded(device, seed, || Self::new(arch, decoder_out, device))
     }
 
     /// The trunk's flat features for a batch of normalised observations
@@ -173,6 +164,26 @@ impl CbNet {
             _ => None,
         }
     }
+}
+
+/// Build a module with burn's (process-wide) generator seeded by `seed`,
+/// reproducibly even when other threads build modules at the same time:
+/// seeding, building and materialising every lazily initialised parameter
+/// happen under one lock. Every seeded module of the trainer is built
+/// through here, so a run's weights do not depend on thread timing.
+pub fn seeded<M: Module>(
+    device: &Device,
+    seed: u64,
+    build: impl FnOnce() -> Result<M, TrainError>,
+) -> Result<M, TrainError> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = LOCK
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    device.seed(seed);
+    let module = build()?;
+    module.visit(&mut Materialise);
+    Ok(module)
 }
 
 /// Forces every lazily initialised parameter to draw its values now.

@@ -101,7 +101,19 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     if !(0.0..=1.0).contains(&cfg.retain) {
         return Err(TrainError::Config("--retain must be in [0, 1]".into()));
     }
+    let _lock = crate::out_lock::OutLock::beside(&cfg.out)?;
     let data = idx::load_dir(&cfg.data_dir)?;
+    let arch = mnist_compressor();
+    // Every input is checked before training (labels by the loader).
+    data.require_image_size(
+        usize::from(arch.input.height),
+        usize::from(arch.input.width),
+        &cfg.data_dir,
+    )?;
+    let previous_log = match &cfg.resume {
+        Some(dir) => read_log(dir)?,
+        None => Vec::new(),
+    };
     let mut rng = StdRng::seed_from_u64(cfg.train.seed ^ 0xD16_1715);
     let train = &data.train;
     let n = cfg.train_size.min(train.images.count);
@@ -119,7 +131,6 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         images.extend(train.images.image(i).iter().map(|&p| f32::from(p) / 255.0));
         labels.push(train.labels[i]);
     }
-    let arch = mnist_compressor();
     let t0 = std::time::Instant::now();
     let resume = match &cfg.resume {
         Some(dir) => {
@@ -133,6 +144,7 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
                 optim,
                 stats: meta.obs_stats,
                 step: meta.step,
+                epochs: meta.epochs,
             })
         }
         None => None,
@@ -140,21 +152,23 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     let trained = train::train_classifier_from(&arch, &images, &labels, 10, &cfg.train, resume)?;
     let train_seconds = t0.elapsed().as_secs_f64();
 
-    std::fs::create_dir_all(&cfg.out).map_err(|e| TrainError::io(&cfg.out, e))?;
+    // Everything goes into a staging folder that then replaces the output
+    // folder whole: a failed or killed run leaves the old results intact.
+    let stage = crate::atomic_dir::staging(&cfg.out)?;
     let preprocess = Preprocess {
         pixel_scale: 1.0 / 255.0,
         clip: cfg.train.clip,
     };
     let blob = export::to_blob(&trained.net, &trained.stats, preprocess)?;
     let bytes = blob.to_bytes()?;
-    let blob_path = cfg.out.join("compressor.cbnb");
+    let blob_path = stage.join("compressor.cbnb");
     std::fs::write(&blob_path, &bytes).map_err(|e| TrainError::io(&blob_path, e))?;
-    let log_path = cfg.out.join("train_log.csv");
+    let log_path = stage.join("train_log.csv");
     let mut w = csv::Writer::from_path(&log_path).map_err(|e| TrainError::Data {
         path: log_path.clone(),
         reason: e.to_string(),
     })?;
-    for row in &trained.log {
+    for row in previous_log.iter().chain(&trained.log) {
         w.serialize(row).map_err(|e| TrainError::Data {
             path: log_path.clone(),
             reason: e.to_string(),
@@ -168,9 +182,11 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         step: trained.step,
         beta: cfg.train.beta,
         clip: cfg.train.clip,
+        epochs: trained.epochs,
+        files: Default::default(),
     };
     crate::checkpoint::save(
-        &cfg.out.join("checkpoint"),
+        &stage.join("checkpoint"),
         &trained.train_net,
         &trained.optim,
         &meta,
@@ -183,7 +199,10 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     let test = &data.test;
     for i in 0..test.images.count {
         let p = model.posterior(test.images.image(i), &mut scratch)?;
-        let s = &mut sums[usize::from(test.labels[i] % 10)];
+        // labels were checked to be 0-9 on load
+        let s = sums
+            .get_mut(usize::from(test.labels[i]))
+            .ok_or(TrainError::Internal("a test label outside 0-9"))?;
         s.0 += f64::from(p.bonus);
         s.1 += 1;
     }
@@ -205,9 +224,10 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         final_loss,
         train_seconds,
     };
-    let json_path = cfg.out.join("result.json");
+    let json_path = stage.join("result.json");
     let json = serde_json::to_string_pretty(&result).map_err(|e| TrainError::Internal(leak(e)))?;
     std::fs::write(&json_path, json).map_err(|e| TrainError::io(&json_path, e))?;
+    crate::atomic_dir::commit(&stage, &cfg.out)?;
     if result.rare_kl <= result.common_kl {
         return Err(TrainError::Config(format!(
             "the rare class {} scored {:.3} nats, not above the common class {} ({:.3})",
@@ -215,6 +235,27 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         )));
     }
     Ok(result)
+}
+
+/// The log of the run a checkpoint belongs to: `train_log.csv` beside the
+/// checkpoint folder, if there is one (a resumed run's log continues it).
+fn read_log(checkpoint: &std::path::Path) -> Result<Vec<train::LogRow>, TrainError> {
+    let Some(path) = checkpoint.parent().map(|p| p.join("train_log.csv")) else {
+        return Ok(Vec::new());
+    };
+    if !path.is_file() {
+        return Ok(Vec::new());
+    }
+    let mut r = csv::Reader::from_path(&path).map_err(|e| TrainError::Data {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    r.deserialize()
+        .collect::<Result<_, _>>()
+        .map_err(|e| TrainError::Data {
+            path,
+            reason: e.to_string(),
+        })
 }
 
 fn leak(_: serde_json::Error) -> &'static str {

@@ -48,7 +48,7 @@ impl Default for TrainConfig {
 }
 
 /// One row of the loss log.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LogRow {
     /// Optimiser step.
     pub step: u64,
@@ -73,6 +73,8 @@ pub struct Resume {
     pub stats: ObsStats,
     /// Steps already taken.
     pub step: u64,
+    /// Epochs already completed.
+    pub epochs: u64,
 }
 
 /// The device training runs on: burn-flex with autodiff.
@@ -94,15 +96,8 @@ pub struct Trained {
     pub optim: ModuleOptimizer,
     /// Steps taken in all, including those before a resume.
     pub step: u64,
-}
-
-/// Serialises network construction, so that seeding burn's global generator
-/// and drawing the initial weights happen together even when several
-/// trainings run on different threads.
-pub fn init_lock() -> std::sync::MutexGuard<'static, ()> {
-    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    LOCK.lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
+    /// Epochs completed in all, including those before a resume.
+    pub epochs: u64,
 }
 
 /// The first element of a one-element tensor (NaN if it has none).
@@ -157,26 +152,40 @@ pub fn train_classifier_from(
         "the architecture has no compressor head".into(),
     ))?;
     let device = training_device();
-    let (mut net, mut optim, stats, mut step) = match resume {
+    if let Some(&bad) = labels.iter().find(|&&l| usize::from(l) >= classes) {
+        return Err(TrainError::Config(format!(
+            "label {bad} is not one of the {classes} classes"
+        )));
+    }
+    let n = labels.len();
+    let steps_per_epoch = n.div_ceil(cfg.batch_size);
+    let (mut net, mut optim, stats, mut step, epochs_before) = match resume {
         Some(r) => {
             if r.net.arch != *arch || r.stats.len() != len {
                 return Err(TrainError::Config(
                     "the checkpoint is for another architecture".into(),
                 ));
             }
-            (r.net, r.optim, r.stats, r.step)
+            let more = (steps_per_epoch as u64).saturating_mul(cfg.epochs as u64);
+            if r.step.checked_add(more).is_none()
+                || r.epochs.checked_add(cfg.epochs as u64).is_none()
+            {
+                return Err(TrainError::Config(format!(
+                    "the checkpoint's step {} (epoch {}) leaves no room for {more} more steps",
+                    r.step, r.epochs
+                )));
+            }
+            (r.net, r.optim, r.stats, r.step, r.epochs)
         }
         None => {
             let mut stats = ObsStats::new(len);
             stats.update(images);
             let net = CbNet::new_seeded(arch, Some(classes), &device, cfg.seed ^ 0xC0DE)?;
-            (net, AdamConfig::new().init(), stats, 0)
+            (net, AdamConfig::new().init(), stats, 0, 0)
         }
     };
     let normalised = stats.normalise(images, cfg.clip);
     let mut rng = StdRng::seed_from_u64(cfg.seed);
-    let n = labels.len();
-    let steps_per_epoch = n.div_ceil(cfg.batch_size);
     let bar = if cfg.progress {
         let b = ProgressBar::new((steps_per_epoch * cfg.epochs) as u64);
         b.set_style(
@@ -211,11 +220,14 @@ pub fn train_classifier_from(
             let parts = vib_loss(&net, xt, Target::Categorical(yt), et, cfg.beta)?;
             let row = LogRow {
                 step,
-                epoch,
+                epoch: epochs_before as usize + epoch,
                 loss: scalar(parts.total.clone()),
                 nll: scalar(parts.nll),
                 kl: scalar(parts.kl),
             };
+            if !row.loss.is_finite() {
+                return Err(TrainError::Diverged { step, what: "loss" });
+            }
             let grads = GradientsParams::from_grads(parts.total.backward(), &net);
             net = optim.step(cfg.lr, net, grads);
             bar.set_message(format!("loss {:.3} kl {:.2}", row.loss, row.kl));
@@ -232,6 +244,7 @@ pub fn train_classifier_from(
         log,
         optim,
         step,
+        epochs: epochs_before + cfg.epochs as u64,
     })
 }
 
@@ -303,6 +316,8 @@ mod tests {
             step: first.step,
             beta: cfg.beta,
             clip: cfg.clip,
+            epochs: first.epochs,
+            files: Default::default(),
         };
         crate::checkpoint::save(&ck, &first.train_net, &first.optim, &meta).unwrap();
         let (net, optim, meta) =
@@ -312,10 +327,13 @@ mod tests {
             optim,
             stats: meta.obs_stats,
             step: meta.step,
+            epochs: meta.epochs,
         };
         let second = train_classifier_from(&arch, &images, &labels, 2, &cfg, Some(resume)).unwrap();
         assert_eq!(second.step, 64);
         assert_eq!(second.log[0].step, 32);
+        assert_eq!(second.log[0].epoch, 4, "the epochs continue too");
+        assert_eq!(second.epochs, 8);
         // The resumed run starts where the first ended, not from a fresh
         // network: its first loss is well below the first run's first loss.
         let start = first.log[0].loss;
@@ -325,6 +343,54 @@ mod tests {
             resumed < 0.5 * start,
             "first {start}, end {end}, resumed {resumed}"
         );
+
+        // a damaged or swapped file is refused on load
+        let load = || crate::checkpoint::load(&ck, AdamConfig::new().init(), &training_device());
+        let model = ck.join("model.bpk");
+        let good = std::fs::read(&model).unwrap();
+        let mut bad = good.clone();
+        let mid = bad.len() / 2;
+        bad[mid] ^= 1;
+        std::fs::write(&model, &bad).unwrap();
+        let e = load().err().unwrap().to_string();
+        assert!(e.contains("model.bpk is damaged"), "{e}");
+        std::fs::write(&model, &good).unwrap();
+        std::fs::copy(&model, ck.join("optim.bpk")).unwrap();
+        let e = load().err().unwrap().to_string();
+        assert!(e.contains("optim.bpk is damaged or replaced"), "{e}");
+
+        // a step counter at its end is refused, not wrapped
+        let resume = Resume {
+            net: first.train_net.clone(),
+            optim: AdamConfig::new().init(),
+            stats: first.stats.clone(),
+            step: u64::MAX,
+            epochs: 1,
+        };
+        let e = train_classifier_from(&arch, &images, &labels, 2, &cfg, Some(resume))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("leaves no room"), "{e}");
+    }
+
+    #[test]
+    fn a_diverging_run_says_so_with_its_step() {
+        let (arch, images, labels) = toy();
+        let cfg = TrainConfig {
+            beta: 1e300,
+            progress: false,
+            ..TrainConfig::default()
+        };
+        let e = train_classifier(&arch, &images, &labels, 2, &cfg)
+            .err()
+            .unwrap();
+        assert!(matches!(e, TrainError::Diverged { step: 0, .. }), "{e}");
+        let bad_label = vec![5u8; labels.len()];
+        let e = train_classifier(&arch, &images, &bad_label, 2, &cfg)
+            .err()
+            .unwrap();
+        assert!(e.to_string().contains("label 5"), "{e}");
     }
 
     #[test]

@@ -103,6 +103,13 @@ fn config_reads_partial_toml_and_rejects_bad_values() {
     ] {
         assert!(RlConfig::from_toml(bad).is_err(), "{bad:?} was accepted");
     }
+    // a settings table that names only some of its keys keeps the others
+    let partial = RlConfig::from_toml("[bonus.simhash]\nbits = 32").unwrap();
+    assert_eq!(partial.bonus.simhash.bits, 32);
+    assert_eq!(
+        partial.bonus.simhash.cell,
+        RlConfig::default().bonus.simhash.cell
+    );
     let missing = std::path::Path::new("/nonexistent/cb-config.toml");
     assert!(RlConfig::from_toml_file(missing).is_err());
 }
@@ -245,6 +252,7 @@ fn the_experiment_resumes_and_refuses_other_settings() {
         methods: vec![Method::None, Method::SimHash],
         onsets: vec![Onset::MOVEMENT],
         seeds: vec![0, 1],
+        max_memory_mib: 8192,
     };
     let first = experiment::run(&exp, dir.path(), 2, false).unwrap();
     assert_eq!((first.total, first.run_now), (4, 4));
@@ -494,4 +502,91 @@ fn a_normalised_cb_target_makes_training_blind_to_the_return_scale() {
         raw_b[0] > 100.0 * raw_a[0],
         "raw targets: {raw_a:?} vs {raw_b:?}"
     );
+}
+
+#[test]
+fn a_config_that_needs_too_much_memory_is_refused_before_allocating() {
+    for (text, want) in [
+        ("[net]\nconvs = [65535, 65535]", "parameters"),
+        (
+            "[ppo]\nenvs = 20000000\ntotal_steps = 100000000000",
+            "minibatches",
+        ),
+    ] {
+        let mut exp = ExperimentConfig::standard(RlConfig::from_toml(text).unwrap());
+        exp.methods = vec![Method::None];
+        let dir = tempfile::tempdir().unwrap();
+        let e = experiment::run(&exp, dir.path(), 1, false)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("MiB") && e.contains(want), "{text}: {e}");
+        // the limit is the user's to raise; the estimate is not the refusal
+        assert!(
+            RlConfig::from_toml(text)
+                .unwrap()
+                .check_memory(u64::MAX)
+                .is_ok()
+        );
+    }
+    let e = RlConfig::from_toml(&format!("[ppo]\nenvs = {}\nrollout = 4", usize::MAX / 2))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("overflows"), "{e}");
+}
+
+#[test]
+fn duplicates_in_the_grid_run_once_and_a_second_process_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = ExperimentConfig {
+        rl: tiny(),
+        methods: vec![Method::None, Method::None],
+        onsets: vec![Onset::MOVEMENT, Onset::MOVEMENT],
+        seeds: vec![0, 0],
+        max_memory_mib: 8192,
+    };
+    assert_eq!(exp.runs().len(), 1);
+    let out = experiment::run(&exp, dir.path(), 2, false).unwrap();
+    assert_eq!((out.total, out.run_now), (1, 1));
+    // while another holder has the folder's lock, a run is refused at once
+    let _held = cb_train::out_lock::OutLock::folder(dir.path()).unwrap();
+    let e = experiment::run(&exp, dir.path(), 1, false).unwrap_err();
+    assert!(e.to_string().contains("in use by another"), "{e}");
+}
+
+#[test]
+fn a_run_in_which_no_episode_ends_reads_back_and_is_not_retrained() {
+    let mut rl = tiny();
+    rl.world.episode_steps = 1000; // 32 steps per run: no episode ends
+    let exp = ExperimentConfig {
+        rl,
+        methods: vec![Method::None],
+        onsets: vec![Onset::MOVEMENT],
+        seeds: vec![0],
+        max_memory_mib: 8192,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let first = experiment::run(&exp, dir.path(), 1, false).unwrap();
+    assert!(first.summaries["movement-none-s0"].final_return.is_nan());
+    let again = experiment::run(&exp, dir.path(), 1, false).unwrap();
+    assert_eq!(again.run_now, 0, "a NaN summary is a finished run");
+}
+
+#[test]
+fn every_method_gives_the_same_blobs_with_one_or_two_workers() {
+    let exp = ExperimentConfig {
+        rl: tiny(),
+        methods: vec![Method::Dynamics, Method::Cb, Method::Rnd],
+        onsets: vec![Onset::MOVEMENT],
+        seeds: vec![0],
+        max_memory_mib: 8192,
+    };
+    let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    experiment::run(&exp, a.path(), 1, false).unwrap();
+    experiment::run(&exp, b.path(), 2, false).unwrap();
+    for run in ["movement-dynamics-s0", "movement-cb-s0", "movement-rnd-s0"] {
+        let read = |d: &std::path::Path| {
+            std::fs::read(d.join("runs").join(run).join("policy.cbnb")).unwrap()
+        };
+        assert_eq!(read(a.path()), read(b.path()), "{run}");
+    }
 }

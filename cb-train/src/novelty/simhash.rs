@@ -17,8 +17,9 @@ use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::TrainError;
 
-/// SimHash settings.
+/// SimHash settings; every key is optional in a settings file.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimHashConfig {
     /// Code length `k` in bits.
     pub bits: usize,

@@ -64,6 +64,8 @@ pub fn bench(
             "bench needs at least one update and one round".into(),
         ));
     }
+    cfg.validate()?;
+    cfg.check_memory(crate::rl::config::DEFAULT_MAX_MEMORY_MIB)?;
     let mut cfg = cfg.clone();
     cfg.ppo.total_steps = ((updates + 1) * cfg.ppo.envs * cfg.ppo.rollout) as u64;
     cfg.ppo.obs_norm_steps = cfg.ppo.obs_norm_steps.min(10);

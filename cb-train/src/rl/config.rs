@@ -230,13 +230,17 @@ impl RlConfig {
 
     /// Check ranges.
     pub fn validate(&self) -> Result<(), TrainError> {
-        self.world
-            .validate()
-            .map_err(|e| TrainError::Config(e.to_string()))?;
+        self.world.validate()?;
         let p = &self.ppo;
         let bad = |what: &str| Err(TrainError::Config(what.to_string()));
         if p.envs == 0 || p.rollout == 0 || p.epochs == 0 || p.minibatches == 0 {
             return bad("ppo envs, rollout, epochs and minibatches must be at least 1");
+        }
+        if p.envs.checked_mul(p.rollout).is_none() {
+            return Err(TrainError::Config(format!(
+                "ppo envs x rollout ({} x {}) overflows",
+                p.envs, p.rollout
+            )));
         }
         if p.minibatches > p.envs * p.rollout {
             return bad("ppo has more minibatches than samples in a rollout");
@@ -288,4 +292,71 @@ impl RlConfig {
         )?;
         Ok(())
     }
+
+    /// A rough upper estimate of the memory a run needs, in bytes, and what
+    /// dominates it: three networks (the policy and up to two bonus
+    /// networks) with weights, gradients and Adam's two moments and an
+    /// autodiff copy; one minibatch's activations forward and backward for
+    /// two of them; the rollout's frames (raw, normalised, next) and the
+    /// worlds. It is
+    /// checked against a limit before anything is allocated, so a config
+    /// that asks for terabytes is refused instead of aborting the process.
+    pub fn memory_estimate(&self) -> (u128, String) {
+        let side = self.world.image_side() as u128;
+        let (mut c, mut h) = (1u128, side);
+        let (mut params, mut acts) = (0u128, 0u128);
+        for &out in &self.net.convs {
+            let out = u128::from(out);
+            params += 9 * c * out + out;
+            h = h.div_ceil(2);
+            acts += out * h * h;
+            c = out;
+        }
+        let flat = c * h * h;
+        let dense = u128::from(self.net.dense);
+        params += flat * dense + dense + dense * 64 * 2;
+        acts += dense;
+        let p = &self.ppo;
+        let samples = p.envs as u128 * p.rollout as u128;
+        let minibatch = samples / (p.minibatches.max(1) as u128);
+        let nets = 3 * params * 4 * 6;
+        let activations = 2 * minibatch * acts * 4 * 4;
+        let frames = (p.envs as u128)
+            * ((p.rollout as u128 + 1) * side * side * 4 * 3
+                + std::mem::size_of::<treasure_hunt::World>() as u128);
+        let total = nets + activations + frames;
+        let what = [
+            (nets, format!("networks of {params} parameters each")),
+            (
+                activations,
+                format!("activations of {minibatch}-sample minibatches"),
+            ),
+            (
+                frames,
+                format!("{samples} rollout frames and {} worlds", p.envs),
+            ),
+        ]
+        .into_iter()
+        .max_by_key(|(b, _)| *b)
+        .map(|(_, w)| w)
+        .unwrap_or_default();
+        (total, what)
+    }
+
+    /// [`RlConfig::memory_estimate`] against `limit_mib`.
+    pub fn check_memory(&self, limit_mib: u64) -> Result<(), TrainError> {
+        let (bytes, what) = self.memory_estimate();
+        let needed_mib = u64::try_from(bytes >> 20).unwrap_or(u64::MAX);
+        if needed_mib > limit_mib {
+            return Err(TrainError::TooMuchMemory {
+                needed_mib,
+                limit_mib,
+                what,
+            });
+        }
+        Ok(())
+    }
 }
+
+/// Default memory limit of a Treasure Hunt run, MiB (`--max-memory-mib`).
+pub const DEFAULT_MAX_MEMORY_MIB: u64 = 8192;

@@ -27,6 +27,13 @@ pub struct ExperimentConfig {
     pub onsets: Vec<Onset>,
     /// Seeds.
     pub seeds: Vec<u64>,
+    /// Refuse settings whose memory estimate is above this many MiB.
+    #[serde(default = "default_max_memory")]
+    pub max_memory_mib: u64,
+}
+
+fn default_max_memory() -> u64 {
+    crate::rl::config::DEFAULT_MAX_MEMORY_MIB
 }
 
 impl ExperimentConfig {
@@ -41,6 +48,7 @@ impl ExperimentConfig {
             methods: Method::ALL.to_vec(),
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0],
+            max_memory_mib: default_max_memory(),
         }
     }
 
@@ -52,16 +60,21 @@ impl ExperimentConfig {
             methods: Method::ALL.to_vec(),
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0, 1, 2],
+            max_memory_mib: default_max_memory(),
         }
     }
 
-    /// Run folders' names, in grid order.
+    /// The grid's runs, in grid order, each once (a method, onset or seed
+    /// given twice would otherwise make two workers write one folder).
     pub fn runs(&self) -> Vec<(Onset, Method, u64)> {
+        let mut seen = std::collections::HashSet::new();
         let mut v = Vec::new();
         for &o in &self.onsets {
             for &m in &self.methods {
                 for &s in &self.seeds {
-                    v.push((o, m, s));
+                    if seen.insert(run_name(o, m, s)) {
+                        v.push((o, m, s));
+                    }
                 }
             }
         }
@@ -78,10 +91,9 @@ impl ExperimentConfig {
         for o in &self.onsets {
             let mut w = self.rl.world;
             w.onset = *o;
-            w.validate()
-                .map_err(|e| TrainError::Config(e.to_string()))?;
+            w.validate()?;
         }
-        Ok(())
+        self.rl.check_memory(self.max_memory_mib)
     }
 }
 
@@ -144,6 +156,7 @@ pub fn run(
         return Err(TrainError::Config("--jobs must be at least 1".into()));
     }
     std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
+    let _lock = crate::out_lock::OutLock::folder(out)?;
     let config_path = out.join("experiment.json");
     if let Ok(text) = std::fs::read_to_string(&config_path) {
         let old: ExperimentConfig = serde_json::from_str(&text).map_err(|e| TrainError::Data {

@@ -111,16 +111,25 @@ pub struct RunSummary {
     /// Mean environment steps per second over the run.
     pub steps_per_sec: f64,
     /// Mean extrinsic return of the last batch of finished episodes (NaN if
-    /// none finished).
+    /// none finished; written as `null`, read back as NaN).
+    #[serde(deserialize_with = "null_as_nan")]
     pub final_return: f32,
     /// Their mean coverage.
+    #[serde(deserialize_with = "null_as_nan")]
     pub final_coverage: f32,
     /// Their mean share of distracted frames.
+    #[serde(deserialize_with = "null_as_nan")]
     pub final_distracted: f32,
     /// Items per 1,000 steps over the last 10% of updates.
+    #[serde(deserialize_with = "null_as_nan")]
     pub final_items_per_1k: f32,
     /// Files written.
     pub files: Vec<PathBuf>,
+}
+
+/// serde_json writes a NaN as `null`; read it back as NaN.
+fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+    Ok(Option::<f32>::deserialize(d)?.unwrap_or(f32::NAN))
 }
 
 fn mean(v: &[f32]) -> f32 {
@@ -427,6 +436,8 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             step: updates as u64,
             beta: 0.0,
             clip: cfg.bonus.clip,
+            epochs: 0,
+            files: Default::default(),
         },
     )?;
     let mut files = vec![super::exploration::write_blob(

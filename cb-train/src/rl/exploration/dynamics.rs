@@ -56,14 +56,12 @@ impl DynamicsBonus {
             .architecture(cfg.world.image_side(), feature_heads(cfg.bonus.features))?;
         let device = training_device();
         let phi = CbNet::new_seeded(&arch, None, &device, seed ^ 0xD1)?.valid();
-        let model = {
-            let _guard = crate::train::init_lock();
-            device.seed(seed ^ 0xD2);
-            ForwardModel {
+        let model = crate::model::seeded(&device, seed ^ 0xD2, || {
+            Ok(ForwardModel {
                 hidden: LinearConfig::new(features + ACTIONS, 64).init(&device),
                 out: LinearConfig::new(64, features).init(&device),
-            }
-        };
+            })
+        })?;
         Ok(Self {
             phi,
             model,
