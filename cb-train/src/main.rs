@@ -172,7 +172,7 @@ enum Precision {
 #[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
 enum Mode {
     /// 5 x 5 grid, 2 Fig. 3 classes, 1 Fig. 4 class, 1 seed, 500 images per
-    /// class (19 minutes per data set on 2 idle cores).
+    /// class (minutes; see docs/results/novelty-static.md).
     Quick,
     /// The paper's 9 x 9 grid, all classes, 3 seeds, all images (days).
     Full,

@@ -1,8 +1,9 @@
 //! Settings of a Treasure Hunt PPO run, read from TOML.
 //!
 //! Every field has a default, so a config file names only what it changes.
-//! The defaults are the authors' PPO settings
-//! (`../shared/paper/implementation-facts.md`) scaled to a 2-core machine:
+//! The defaults are the CB authors' PPO settings (from their published
+//! implementation, which the paper's text leaves out) scaled to a 2-core
+//! machine:
 //! 16 environments instead of 64 to 128, a larger learning rate for the
 //! smaller batches, and small networks on the 24 x 24 frames of the default
 //! world.
