@@ -8,10 +8,10 @@
 //! - [`write_atomic`]: a temporary file in the same folder, flushed to disk,
 //!   then renamed over the target, so a killed or failed run leaves the old
 //!   file or the new one, never a mix or a half-written file.
-//! - [`print`]: stdout with error handling. Results are written before
-//!   anything is printed, so a closed stdout (`| head`) ends the program
-//!   quietly with status 0, as command-line tools do, and loses nothing; a
-//!   full one (`> /dev/full`) is an error.
+//! - [`print`]: stdout with error handling. A closed stdout (`| head`) turns
+//!   printing off and the command carries on, so it loses none of its files
+//!   and exits 0 as command-line tools do; a full one (`> /dev/full`) is an
+//!   error.
 
 use std::io::{Read, Write};
 use std::path::Path;
@@ -53,7 +53,10 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
         .ok_or_else(|| with_path(std::io::ErrorKind::InvalidInput.into()))?
         .to_string_lossy()
         .into_owned();
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    // One temporary name per target: a run killed mid-write leaves at most
+    // one, which the next write replaces (the tools lock their output
+    // folders, so no two processes write one target).
+    let tmp = path.with_file_name(format!(".{name}.tmp"));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -66,13 +69,23 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result.map_err(with_path)
 }
 
-/// Print `text` to stdout. A closed pipe exits the process with status 0
-/// (everything the command produces is written before it prints); any other
-/// failure is returned.
+static STDOUT_CLOSED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Print `text` to stdout. Once the reader has gone (a closed pipe, `|
+/// head`), this and every later print do nothing and succeed, so the command
+/// finishes its work and writes its files, then exits 0 as command-line
+/// tools do; any other failure (a full disk) is returned.
 pub fn print(text: &str) -> std::io::Result<()> {
+    use std::sync::atomic::Ordering;
+    if STDOUT_CLOSED.load(Ordering::Relaxed) {
+        return Ok(());
+    }
     let mut out = std::io::stdout().lock();
     match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
-        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            STDOUT_CLOSED.store(true, Ordering::Relaxed);
+            Ok(())
+        }
         r => r,
     }
 }

@@ -9,18 +9,30 @@ use std::path::{Path, PathBuf};
 
 use crate::error::TrainError;
 
-/// `dir` with `.suffix` appended to its last component.
-pub fn sibling(dir: &Path, suffix: &str) -> PathBuf {
-    let mut s = dir.as_os_str().to_owned();
-    s.push(".");
-    s.push(suffix);
-    PathBuf::from(s)
+/// The folder beside `dir` named `<name>.<suffix>`, built from `dir`'s
+/// parent and last component (so `out/demo/` gives `out/demo.tmp`, not a
+/// folder inside it). A path with no last component (`.`, `..`, `/`) cannot
+/// be replaced whole and is an error.
+pub fn sibling(dir: &Path, suffix: &str) -> Result<PathBuf, TrainError> {
+    let name = dir
+        .file_name()
+        .filter(|n| *n != "." && *n != "..")
+        .ok_or_else(|| {
+            TrainError::Config(format!(
+                "{} cannot be an output folder: name a folder (e.g. out/demo)",
+                dir.display()
+            ))
+        })?;
+    let mut n = name.to_owned();
+    n.push(".");
+    n.push(suffix);
+    Ok(dir.parent().unwrap_or(Path::new("")).join(n))
 }
 
 /// A fresh, empty staging folder beside `dir` (`dir.tmp`).
 pub fn staging(dir: &Path) -> Result<PathBuf, TrainError> {
     recover(dir)?;
-    let tmp = sibling(dir, "tmp");
+    let tmp = sibling(dir, "tmp")?;
     if tmp.exists() {
         std::fs::remove_dir_all(&tmp).map_err(|e| TrainError::io(&tmp, e))?;
     }
@@ -31,7 +43,7 @@ pub fn staging(dir: &Path) -> Result<PathBuf, TrainError> {
 /// If a fallback swap was killed between its two renames, `dir` is missing
 /// and `dir.old` holds the previous folder: put it back.
 pub fn recover(dir: &Path) -> Result<(), TrainError> {
-    let old = sibling(dir, "old");
+    let old = sibling(dir, "old")?;
     if !dir.exists() && old.is_dir() {
         std::fs::rename(&old, dir).map_err(|e| TrainError::io(dir, e))?;
     }
@@ -79,7 +91,7 @@ pub fn commit(tmp: &Path, dir: &Path) -> Result<(), TrainError> {
         // `tmp` now holds the old folder
         return std::fs::remove_dir_all(tmp).map_err(|e| TrainError::io(tmp, e));
     }
-    let old = sibling(dir, "old");
+    let old = sibling(dir, "old")?;
     if old.exists() {
         std::fs::remove_dir_all(&old).map_err(|e| TrainError::io(&old, e))?;
     }
@@ -106,8 +118,13 @@ mod tests {
         assert_eq!(std::fs::read_to_string(dir.join("b")).unwrap(), "2");
         assert_eq!(std::fs::read_dir(root.path()).unwrap().count(), 1);
         // a fallback swap killed between its renames is recovered
-        std::fs::rename(&dir, sibling(&dir, "old")).unwrap();
+        std::fs::rename(&dir, sibling(&dir, "old").unwrap()).unwrap();
         recover(&dir).unwrap();
         assert!(dir.join("b").exists());
+        // a trailing slash names the same folder; `.` names none
+        let slash = PathBuf::from(format!("{}/", dir.display()));
+        assert_eq!(sibling(&slash, "tmp").unwrap(), root.path().join("out.tmp"));
+        assert!(sibling(Path::new("."), "tmp").is_err());
+        assert!(sibling(Path::new("/"), "tmp").is_err());
     }
 }

@@ -92,8 +92,7 @@ pub fn save(
         .map(|f| Ok((f.to_string(), sum(&tmp.join(f))?)))
         .collect::<Result<_, TrainError>>()?;
     let json = serde_json::to_string_pretty(&meta).map_err(|e| err(dir, e))?;
-    cb_blob::fileio::write_atomic(&tmp.join("meta.json"), json.as_bytes())
-        .map_err(|e| TrainError::io(tmp.join("meta.json"), e))?;
+    crate::json_file::write_file(&tmp.join("meta.json"), json.as_bytes())?;
     crate::atomic_dir::commit(&tmp, dir)
 }
 
@@ -104,7 +103,14 @@ pub fn load(
     optim: ModuleOptimizer,
     device: &Device,
 ) -> Result<(CbNet, ModuleOptimizer, Meta), TrainError> {
-    crate::atomic_dir::recover(dir)?;
+    // A fallback swap killed between its renames leaves the checkpoint in
+    // `dir.old`: read it there (only a writer, under its lock, moves it back).
+    let old = crate::atomic_dir::sibling(dir, "old")?;
+    let dir = if !dir.exists() && old.is_dir() {
+        old.as_path()
+    } else {
+        dir
+    };
     let meta_path = dir.join("meta.json");
     let json = std::fs::read_to_string(&meta_path).map_err(|e| TrainError::io(&meta_path, e))?;
     let meta: Meta =
@@ -113,7 +119,9 @@ pub fn load(
         let want = meta.files.get(f).ok_or_else(|| {
             err(
                 dir,
-                format!("meta.json has no checksum for {f} (a checkpoint from an older cb-train)"),
+                format!(
+                    "meta.json has no checksum for {f}: a checkpoint from an older cb-train, which this one cannot verify; rerun the training that wrote it"
+                ),
             )
         })?;
         let got = sum(&dir.join(f))?;

@@ -18,6 +18,10 @@ pub enum TrainError {
         /// What went wrong.
         error: std::io::Error,
     },
+    /// An I/O error whose message already names its file (from
+    /// `cb_blob::fileio`).
+    #[error("{0}")]
+    File(std::io::Error),
     /// A data file is malformed.
     #[error("{path}: {reason}")]
     Data {
@@ -65,11 +69,13 @@ pub enum TrainError {
     World(#[from] treasure_hunt::WorldError),
     /// Another process holds the output folder.
     #[error(
-        "{path} is in use by another cb-train process (lock file {path}/.lock); wait for it or choose another --out"
+        "{path} is in use by another cb-train process (lock file {lock}); wait for it or choose another --out"
     )]
     Locked {
         /// The folder.
         path: std::path::PathBuf,
+        /// The lock file.
+        lock: std::path::PathBuf,
     },
     /// A broken invariant inside the trainer (a bug).
     #[error("internal error: {0}")]

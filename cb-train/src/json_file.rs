@@ -1,5 +1,6 @@
-//! Results and settings written as pretty JSON, atomically, so that a run
-//! stopped mid-write never leaves a half file that a resume would trust.
+//! Results and settings written atomically (temporary file, fsync, rename:
+//! `cb_blob::fileio::write_atomic`), so that a run stopped mid-write never
+//! leaves a half file that a resume or a reader would trust.
 
 use std::path::Path;
 
@@ -7,11 +8,27 @@ use serde::Serialize;
 
 use crate::error::TrainError;
 
-/// Write `value` as pretty JSON to `path` (a temporary file, then a rename).
+/// Write `bytes` to `path` atomically.
+pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), TrainError> {
+    cb_blob::fileio::write_atomic(path, bytes).map_err(TrainError::File)
+}
+
+/// Write `value` as pretty JSON to `path` atomically.
 pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError> {
     let text = serde_json::to_string_pretty(value)
         .map_err(|_| TrainError::Internal("serialising a result"))?;
-    let tmp = path.with_extension("json.tmp");
-    std::fs::write(&tmp, text).map_err(|e| TrainError::io(&tmp, e))?;
-    std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
+    write_file(path, (text + "\n").as_bytes())
+}
+
+/// A CSV writer into memory, to be written with [`write_csv`].
+pub fn csv_buffer() -> csv::Writer<Vec<u8>> {
+    csv::Writer::from_writer(Vec::new())
+}
+
+/// Write a [`csv_buffer`]'s rows to `path` atomically.
+pub fn write_csv(path: &Path, w: csv::Writer<Vec<u8>>) -> Result<(), TrainError> {
+    let bytes = w
+        .into_inner()
+        .map_err(|_| TrainError::Internal("flushing a CSV buffer"))?;
+    write_file(path, &bytes)
 }

@@ -451,11 +451,11 @@ fn run(cli: Cli) -> Result<()> {
             }
             say!("ratio = burn latency / cb-core latency (above 1: cb-core is faster)");
             if let Some(path) = csv {
-                let mut w = ::csv::Writer::from_path(&path)?;
+                let mut w = cb_train::json_file::csv_buffer();
                 for r in &rows {
                     w.serialize(r)?;
                 }
-                w.flush()?;
+                cb_train::json_file::write_csv(&path, w)?;
             }
         }
         Command::Inspect { blob } => {
@@ -576,9 +576,13 @@ fn treasure_hunt(args: TreasureHuntArgs) -> Result<()> {
     if let Some(o) = args.onsets {
         exp.onsets = o
             .iter()
-            .map(|name| {
-                name.parse::<Onset>()
-                    .with_context(|| format!("--onsets {name:?}"))
+            .map(|name| match name.parse::<Onset>() {
+                // run folders are named by the onset's name, which a
+                // Bernoulli onset shares across its probabilities
+                Ok(Onset::Bernoulli { .. }) => anyhow::bail!(
+                    "--onsets {name:?}: the experiment's onsets are none, movement and location"
+                ),
+                r => r.with_context(|| format!("--onsets {name:?}")),
             })
             .collect::<Result<_>>()?;
     }

@@ -102,6 +102,9 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         return Err(TrainError::Config("--retain must be in [0, 1]".into()));
     }
     let _lock = crate::out_lock::OutLock::beside(&cfg.out)?;
+    // a fallback swap killed between its renames left the old folder as
+    // `<out>.old`: put it back before anything reads it (e.g. --resume)
+    crate::atomic_dir::recover(&cfg.out)?;
     let data = idx::load_dir(&cfg.data_dir)?;
     let arch = mnist_compressor();
     // Every input is checked before training (labels by the loader).

@@ -29,6 +29,7 @@ impl OutLock {
             Ok(()) => Ok(Self { _file: file }),
             Err(std::fs::TryLockError::WouldBlock) => Err(TrainError::Locked {
                 path: folder.into(),
+                lock: lock_file.into(),
             }),
             Err(std::fs::TryLockError::Error(e)) => Err(TrainError::io(lock_file, e)),
         }
@@ -41,7 +42,7 @@ impl OutLock {
 
     /// The lock of a folder that is replaced whole: `<out>.lock` beside it.
     pub fn beside(out: &Path) -> Result<Self, TrainError> {
-        let path: PathBuf = crate::atomic_dir::sibling(out, "lock");
+        let path: PathBuf = crate::atomic_dir::sibling(out, "lock")?;
         Self::acquire(&path, out)
     }
 }

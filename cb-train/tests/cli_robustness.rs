@@ -159,6 +159,22 @@ fn export_refuses_calibration_images_of_another_size() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     cb_core::quant::QuantModel::from_bytes(&std::fs::read(&q).unwrap()).unwrap();
     assert!(q.with_extension("report.json").is_file());
+
+    // an output that cannot be written: its path and the cause, once each
+    let file = root.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    let bad = file.join("sub/x.cbnb");
+    let o = bin()
+        .args(["export", "--checkpoint"])
+        .arg(out.join("checkpoint"))
+        .arg("--out")
+        .arg(&bad)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains(&bad.display().to_string()), "{err}");
+    assert_eq!(err.matches("Not a directory").count(), 1, "{err}");
 }
 
 #[test]
@@ -189,24 +205,4 @@ fn a_resumed_demo_appends_to_its_log_and_continues_the_epochs() {
     let last: Vec<&str> = rows.last().unwrap().split(',').collect();
     assert_eq!(last[1], "3");
     assert_eq!(last[0], (rows.len() - 1).to_string());
-}
-
-#[test]
-fn an_io_error_names_its_path_and_cause_once() {
-    let root = tempfile::tempdir().unwrap();
-    let file = root.path().join("file");
-    std::fs::write(&file, "x").unwrap();
-    let b = blob(root.path());
-    let o = bin()
-        .args(["export", "--checkpoint"])
-        .arg(&b)
-        .arg("--out")
-        .arg(file.join("sub/x.cbnb"))
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "{err}");
-    let cause = err.rsplit(": ").next().unwrap_or("").trim().to_string();
-    assert!(!cause.is_empty());
-    assert_eq!(err.matches(cause.as_str()).count(), 1, "{err}");
 }

@@ -106,12 +106,25 @@ fn demo_complete(dir: &Path, counts: &mut Counts) {
     assert!(result["rare_kl"].is_number());
     let log = std::fs::read_to_string(dir.join("train_log.csv")).unwrap();
     assert!(log.lines().count() > 1);
-    cb_train::checkpoint::load(
+    // the checkpoint belongs to the blob: it exports to the same bytes
+    let (net, _, meta) = cb_train::checkpoint::load(
         &dir.join("checkpoint"),
         burn::optim::AdamConfig::new().init(),
-        &cb_train::train::training_device(),
+        &burn::prelude::Device::flex(),
     )
     .unwrap();
+    let exported = cb_train::export::to_blob(
+        &net,
+        &meta.obs_stats,
+        cb_core::blob::Preprocess {
+            pixel_scale: 1.0 / 255.0,
+            clip: meta.clip,
+        },
+    )
+    .unwrap()
+    .to_bytes()
+    .unwrap();
+    assert_eq!(exported, blob, "the checkpoint is another run's");
     counts.checks += 4;
 }
 
@@ -121,31 +134,46 @@ fn killed_commands_leave_old_or_new_complete_results() {
     let mut rng = StdRng::seed_from_u64(2026);
     let mut c = Counts::default();
 
-    // novelty-demo: a reference run, then 20 killed runs over one folder
-    let reference = root.path().join("demo-ref");
-    let t_demo = finish(&mut demo(&reference));
-    demo_complete(&reference, &mut c);
-    let ref_blob = std::fs::read(reference.join("compressor.cbnb")).unwrap();
+    // novelty-demo: a reference run per seed, then 20 killed runs over one
+    // folder, each with one of the seeds: a folder whose files came from two
+    // runs would not match any one reference
+    let seeds = [0u64, 1, 2, 3];
+    // (burn's checkpoint files carry random parameter ids, so the
+    // checkpoint is matched through the blob it exports, below)
+    let files = ["compressor.cbnb", "train_log.csv"];
+    let mut refs = Vec::new();
+    let mut t_demo = Duration::ZERO;
+    for s in seeds {
+        let dir = root.path().join(format!("demo-ref-{s}"));
+        t_demo = t_demo.max(finish(demo(&dir).arg("--seed").arg(s.to_string())));
+        demo_complete(&dir, &mut c);
+        let bytes: Vec<Vec<u8>> = files
+            .iter()
+            .map(|f| std::fs::read(dir.join(f)).unwrap())
+            .collect();
+        refs.push(bytes);
+    }
+    let reference = root.path().join("demo-ref-0");
     let out = root.path().join("demo");
     let mut outcomes = [0usize; 2]; // [old kept, new complete]
-    for _ in 0..20 {
+    for trial in 0..20 {
+        let s = seeds[trial % seeds.len()];
         let before = snapshot(&out);
         let at = Duration::from_secs_f64(rng.random_range(0.0..1.2) * t_demo.as_secs_f64());
-        kill_after(&mut demo(&out), at);
+        kill_after(demo(&out).arg("--seed").arg(s.to_string()), at);
         c.trials += 1;
         let after = snapshot(&out);
-        if after.is_empty() {
-            assert!(before.is_empty(), "a killed run removed the old result");
+        if after == before {
             outcomes[0] += 1;
-        } else if after != before {
-            demo_complete(&out, &mut c);
-            assert_eq!(
-                std::fs::read(out.join("compressor.cbnb")).unwrap(),
-                ref_blob
-            );
-            outcomes[1] += 1;
         } else {
-            outcomes[0] += 1;
+            assert!(!after.is_empty(), "a killed run removed the old result");
+            demo_complete(&out, &mut c);
+            for (f, want) in files.iter().zip(&refs[s as usize]) {
+                let got = std::fs::read(out.join(f)).unwrap();
+                assert_eq!(&got, want, "{f} is not seed {s}'s");
+                c.checks += 1;
+            }
+            outcomes[1] += 1;
         }
         c.checks += 1;
     }
@@ -183,11 +211,11 @@ fn killed_commands_leave_old_or_new_complete_results() {
                     bytes, good,
                     "{precision}: a blob that is not the finished one"
                 );
-                if precision == "int8" {
-                    let report = blob.with_extension("report.json");
-                    if let Ok(text) = std::fs::read_to_string(&report) {
-                        serde_json::from_str::<serde_json::Value>(&text).unwrap();
-                    }
+                let report = blob.with_extension("report.json");
+                if let Ok(text) = std::fs::read_to_string(&report) {
+                    let r: serde_json::Value = serde_json::from_str(&text).unwrap();
+                    assert_eq!(r["int8_bytes"], good.len(), "the report is the blob's");
+                    c.checks += 1;
                 }
             }
             c.checks += 1;
@@ -195,7 +223,8 @@ fn killed_commands_leave_old_or_new_complete_results() {
     }
 
     // Treasure Hunt: 15 kills of a 4-run experiment, each followed by a check
-    // of the finished runs; then a rerun must finish with the reference bytes
+    // of the finished runs; then a rerun must train only what is missing and
+    // give the reference bytes
     let cfg = root.path().join("tiny.toml");
     std::fs::write(
         &cfg,
@@ -211,7 +240,7 @@ fn killed_commands_leave_old_or_new_complete_results() {
             "--mode",
             "standard",
             "--methods",
-            "none,cb",
+            "none,dynamics",
             "--onsets",
             "movement",
             "--seeds",
@@ -230,8 +259,8 @@ fn killed_commands_leave_old_or_new_complete_results() {
     let runs = [
         "movement-none-s0",
         "movement-none-s1",
-        "movement-cb-s0",
-        "movement-cb-s1",
+        "movement-dynamics-s0",
+        "movement-dynamics-s1",
     ];
     let policy = |d: &Path, r: &str| std::fs::read(d.join("runs").join(r).join("policy.cbnb"));
     let th_out = root.path().join("th");
@@ -256,9 +285,19 @@ fn killed_commands_leave_old_or_new_complete_results() {
             }
         }
     }
-    let t = Instant::now();
-    let status = th(&th_out).status().unwrap();
-    assert!(status.success());
+    let missing = runs
+        .iter()
+        .filter(|r| !th_out.join("runs").join(r).join("summary.json").is_file())
+        .count();
+    let o = th(&th_out).stdout(Stdio::piped()).output().unwrap();
+    assert!(o.status.success());
+    // "4 of 4 runs done (K now, ...)": only the unfinished runs were trained
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains(&format!("4 of 4 runs done ({missing} now")),
+        "{missing}: {text}"
+    );
+    c.checks += 1;
     for r in runs {
         assert_eq!(
             policy(&th_out, r).unwrap(),
@@ -267,8 +306,6 @@ fn killed_commands_leave_old_or_new_complete_results() {
         );
         c.checks += 1;
     }
-    let rerun = t.elapsed();
-    assert!(rerun < t_th * 2 + Duration::from_secs(5));
 
     eprintln!(
         "uninterrupted: novelty-demo {:.2} s, treasure-hunt {:.2} s; novelty-demo kills left the old result {} times, a new complete one {} times",

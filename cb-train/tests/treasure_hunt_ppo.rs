@@ -253,6 +253,7 @@ fn the_experiment_resumes_and_refuses_other_settings() {
         onsets: vec![Onset::MOVEMENT],
         seeds: vec![0, 1],
         max_memory_mib: 8192,
+        format: experiment::FORMAT,
     };
     let first = experiment::run(&exp, dir.path(), 2, false).unwrap();
     assert_eq!((first.total, first.run_now), (4, 4));
@@ -524,7 +525,7 @@ fn a_config_that_needs_too_much_memory_is_refused_before_allocating() {
         assert!(
             RlConfig::from_toml(text)
                 .unwrap()
-                .check_memory(u64::MAX)
+                .check_memory(u64::MAX, 1)
                 .is_ok()
         );
     }
@@ -543,6 +544,7 @@ fn duplicates_in_the_grid_run_once_and_a_second_process_is_refused() {
         onsets: vec![Onset::MOVEMENT, Onset::MOVEMENT],
         seeds: vec![0, 0],
         max_memory_mib: 8192,
+        format: experiment::FORMAT,
     };
     assert_eq!(exp.runs().len(), 1);
     let out = experiment::run(&exp, dir.path(), 2, false).unwrap();
@@ -563,6 +565,7 @@ fn a_run_in_which_no_episode_ends_reads_back_and_is_not_retrained() {
         onsets: vec![Onset::MOVEMENT],
         seeds: vec![0],
         max_memory_mib: 8192,
+        format: experiment::FORMAT,
     };
     let dir = tempfile::tempdir().unwrap();
     let first = experiment::run(&exp, dir.path(), 1, false).unwrap();
@@ -579,6 +582,7 @@ fn every_method_gives_the_same_blobs_with_one_or_two_workers() {
         onsets: vec![Onset::MOVEMENT],
         seeds: vec![0],
         max_memory_mib: 8192,
+        format: experiment::FORMAT,
     };
     let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     experiment::run(&exp, a.path(), 1, false).unwrap();

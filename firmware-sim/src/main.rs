@@ -127,8 +127,8 @@ fn main() -> std::process::ExitCode {
     }
 }
 
-/// Print to stdout; a closed pipe ends the program quietly (the outputs are
-/// already written), a full one is an error.
+/// Print to stdout; a closed pipe turns printing off (the command still
+/// writes its files), a full one is an error.
 fn print(text: &str) -> Result<()> {
     cb_blob::fileio::print(text).context("writing to stdout")
 }

@@ -84,13 +84,6 @@ pub fn paper_sdr(dataset: &str, method: Method, d: Distraction) -> Option<f64> {
     })
 }
 
-fn csv_writer(path: &Path) -> Result<csv::Writer<std::fs::File>, TrainError> {
-    csv::Writer::from_path(path).map_err(|e| TrainError::Data {
-        path: path.into(),
-        reason: e.to_string(),
-    })
-}
-
 fn csv_err(path: &Path) -> impl Fn(csv::Error) -> TrainError + '_ {
     move |e| TrainError::Data {
         path: path.into(),
@@ -185,7 +178,7 @@ pub fn write_all(
 ) -> Result<Summary, TrainError> {
     // Raw cells.
     let cells_csv = out.join("cells.csv");
-    let mut w = csv_writer(&cells_csv)?;
+    let mut w = crate::json_file::csv_buffer();
     w.write_record([
         "figure",
         "distraction",
@@ -231,7 +224,7 @@ pub fn write_all(
             .map_err(csv_err(&cells_csv))?;
         }
     }
-    w.flush().map_err(|e| TrainError::io(&cells_csv, e))?;
+    crate::json_file::write_csv(&cells_csv, w)?;
 
     // Fig. 3.
     let fig3 = fig3_curves(cfg, results);
@@ -264,7 +257,7 @@ pub fn write_all(
 
     // Fig. 4 and Table 1.
     let fig4_csv = out.join("fig4.csv");
-    let mut w = csv_writer(&fig4_csv)?;
+    let mut w = crate::json_file::csv_buffer();
     w.write_record(["distraction", "method", "p_t", "p_d", "mean_novelty"])
         .map_err(csv_err(&fig4_csv))?;
     let mut table1 = Vec::new();
@@ -316,10 +309,10 @@ pub fn write_all(
             )?;
         }
     }
-    w.flush().map_err(|e| TrainError::io(&fig4_csv, e))?;
+    crate::json_file::write_csv(&fig4_csv, w)?;
 
     let table_csv = out.join("table1.csv");
-    let mut w = csv_writer(&table_csv)?;
+    let mut w = crate::json_file::csv_buffer();
     w.write_record([
         "dataset",
         "method",
@@ -349,7 +342,7 @@ pub fn write_all(
         ])
         .map_err(csv_err(&table_csv))?;
     }
-    w.flush().map_err(|e| TrainError::io(&table_csv, e))?;
+    crate::json_file::write_csv(&table_csv, w)?;
 
     let summary = Summary {
         dataset: cfg.dataset.clone(),
@@ -362,12 +355,8 @@ pub fn write_all(
         fig3,
         table1,
     };
-    std::fs::write(out.join("report.md"), markdown(cfg, &summary))
-        .map_err(|e| TrainError::io(out.join("report.md"), e))?;
-    let json = serde_json::to_string_pretty(&summary)
-        .map_err(|_| TrainError::Internal("serialising the summary"))?;
-    std::fs::write(out.join("summary.json"), json)
-        .map_err(|e| TrainError::io(out.join("summary.json"), e))?;
+    crate::json_file::write_file(&out.join("report.md"), markdown(cfg, &summary).as_bytes())?;
+    crate::json_file::write_json(&out.join("summary.json"), &summary)?;
     Ok(summary)
 }
 

@@ -65,7 +65,7 @@ pub fn bench(
         ));
     }
     cfg.validate()?;
-    cfg.check_memory(crate::rl::config::DEFAULT_MAX_MEMORY_MIB)?;
+    cfg.check_memory(crate::rl::config::DEFAULT_MAX_MEMORY_MIB, 1)?;
     let mut cfg = cfg.clone();
     cfg.ppo.total_steps = ((updates + 1) * cfg.ppo.envs * cfg.ppo.rollout) as u64;
     cfg.ppo.obs_norm_steps = cfg.ppo.obs_norm_steps.min(10);

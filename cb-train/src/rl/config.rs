@@ -315,8 +315,14 @@ impl RlConfig {
         }
         let flat = c * h * h;
         let dense = u128::from(self.net.dense);
-        params += flat * dense + dense + dense * 64 * 2;
-        acts += dense;
+        // trunk dense layer, then the widest heads any method puts on it:
+        // policy and values, CB's mu and sigma (latent), RND / Dynamics
+        // features, and the forward model
+        let b = &self.bonus;
+        let (latent, features) = (u128::from(b.latent), u128::from(b.features));
+        params += flat * dense + dense + dense * (7 + 2 * latent + features) + 2 * latent;
+        params += (features + 5) * 64 + 64 * features;
+        acts += dense + 2 * latent + features;
         let p = &self.ppo;
         let samples = p.envs as u128 * p.rollout as u128;
         let minibatch = samples / (p.minibatches.max(1) as u128);
@@ -325,7 +331,8 @@ impl RlConfig {
         let frames = (p.envs as u128)
             * ((p.rollout as u128 + 1) * side * side * 4 * 3
                 + std::mem::size_of::<treasure_hunt::World>() as u128);
-        let total = nets + activations + frames;
+        let simhash = b.simhash.bits as u128 * side * side * 4;
+        let total = nets + activations + frames + simhash;
         let what = [
             (nets, format!("networks of {params} parameters each")),
             (
@@ -344,9 +351,11 @@ impl RlConfig {
         (total, what)
     }
 
-    /// [`RlConfig::memory_estimate`] against `limit_mib`.
-    pub fn check_memory(&self, limit_mib: u64) -> Result<(), TrainError> {
+    /// [`RlConfig::memory_estimate`] of `concurrent` runs at once against
+    /// `limit_mib`.
+    pub fn check_memory(&self, limit_mib: u64, concurrent: u64) -> Result<(), TrainError> {
         let (bytes, what) = self.memory_estimate();
+        let bytes = bytes.saturating_mul(u128::from(concurrent.max(1)));
         let needed_mib = u64::try_from(bytes >> 20).unwrap_or(u64::MAX);
         if needed_mib > limit_mib {
             return Err(TrainError::TooMuchMemory {

@@ -30,6 +30,18 @@ pub struct ExperimentConfig {
     /// Refuse settings whose memory estimate is above this many MiB.
     #[serde(default = "default_max_memory")]
     pub max_memory_mib: u64,
+    /// Version of what a run computes for given settings; a folder of runs
+    /// from another version is refused, not mixed with new runs (2: the
+    /// no_std world's noise and one seeding lock for every module).
+    #[serde(default = "legacy_format")]
+    pub format: u32,
+}
+
+/// The current [`ExperimentConfig::format`].
+pub const FORMAT: u32 = 2;
+
+fn legacy_format() -> u32 {
+    1
 }
 
 fn default_max_memory() -> u64 {
@@ -49,6 +61,7 @@ impl ExperimentConfig {
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0],
             max_memory_mib: default_max_memory(),
+            format: FORMAT,
         }
     }
 
@@ -61,6 +74,7 @@ impl ExperimentConfig {
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0, 1, 2],
             max_memory_mib: default_max_memory(),
+            format: FORMAT,
         }
     }
 
@@ -93,7 +107,7 @@ impl ExperimentConfig {
             w.onset = *o;
             w.validate()?;
         }
-        self.rl.check_memory(self.max_memory_mib)
+        Ok(())
     }
 }
 
@@ -155,6 +169,9 @@ pub fn run(
     if jobs == 0 {
         return Err(TrainError::Config("--jobs must be at least 1".into()));
     }
+    // `jobs` runs train at once
+    exp.rl
+        .check_memory(exp.max_memory_mib, jobs.min(exp.runs().len()) as u64)?;
     std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
     let _lock = crate::out_lock::OutLock::folder(out)?;
     let config_path = out.join("experiment.json");
@@ -167,6 +184,14 @@ pub fn run(
             return Err(TrainError::Config(format!(
                 "{} holds runs with other settings; choose another --out",
                 out.display()
+            )));
+        }
+        if old.format != exp.format {
+            return Err(TrainError::Config(format!(
+                "{} holds runs of an older cb-train (format {}, now {}) that would not match new ones; choose another --out",
+                out.display(),
+                old.format,
+                exp.format
             )));
         }
     }

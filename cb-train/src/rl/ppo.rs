@@ -148,8 +148,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
     let mut cfg = cfg.clone();
     cfg.world.onset = spec.onset;
-    std::fs::write(out.join("config.toml"), cfg.to_toml()?)
-        .map_err(|e| TrainError::io(out.join("config.toml"), e))?;
+    crate::json_file::write_file(&out.join("config.toml"), cfg.to_toml()?.as_bytes())?;
     let p = cfg.ppo;
     let world: WorldConfig = cfg.world;
     let (n, t_len) = (p.envs, p.rollout);

@@ -77,8 +77,7 @@ pub fn write_all(
     out: &Path,
     summaries: &BTreeMap<String, RunSummary>,
 ) -> Result<String, TrainError> {
-    let mut csv = csv::Writer::from_path(out.join("results.csv"))
-        .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
+    let mut csv = crate::json_file::csv_buffer();
     csv.write_record([
         "onset",
         "method",
@@ -209,9 +208,7 @@ pub fn write_all(
             ));
         }
     }
-    csv.flush()
-        .map_err(|e| TrainError::io(out.join("results.csv"), e))?;
-    std::fs::write(out.join("report.md"), &md)
-        .map_err(|e| TrainError::io(out.join("report.md"), e))?;
+    crate::json_file::write_csv(&out.join("results.csv"), csv)?;
+    crate::json_file::write_file(&out.join("report.md"), md.as_bytes())?;
     Ok(md)
 }

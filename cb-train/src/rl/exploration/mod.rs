@@ -189,6 +189,6 @@ pub(crate) fn write_blob(
         },
     )?;
     let bytes = blob.to_bytes()?;
-    std::fs::write(&path, bytes).map_err(|e| TrainError::io(&path, e))?;
+    crate::json_file::write_file(&path, &bytes)?;
     Ok(path)
 }
