@@ -13,6 +13,7 @@ pub mod checkpoint;
 pub mod data;
 pub mod error;
 pub mod export;
+pub mod inspect;
 pub mod json_file;
 pub mod loss;
 pub mod model;

@@ -116,6 +116,9 @@ enum Command {
     Inspect {
         /// The blob file.
         blob: PathBuf,
+        /// Print the summary as JSON instead of a table.
+        #[arg(long)]
+        json: bool,
     },
     /// The static novelty experiment of the paper's Section 5.1: Fig. 3, the
     /// Fig. 4 heat maps and Table 1 (SDR) for CB, CB-noKL, RND and SimHash.
@@ -359,8 +362,8 @@ fn run(cli: Cli) -> Result<()> {
                 &net,
                 &meta.obs_stats,
                 Preprocess {
-                    pixel_scale: 1.0 / 255.0,
                     clip: meta.clip,
+                    ..Preprocess::default()
                 },
             )?;
             // Everything is computed, then written (atomically), then printed:
@@ -458,48 +461,38 @@ fn run(cli: Cli) -> Result<()> {
                 cb_train::json_file::write_csv(&path, w)?;
             }
         }
-        Command::Inspect { blob } => {
+        Command::Inspect { blob, json } => {
             let bytes = cb_blob::fileio::read_bounded(&blob, cb_blob::fileio::MAX_BLOB_BYTES)?;
             let decoded = cb_core::blob::decode(&bytes)
                 .with_context(|| format!("{} is not a readable blob", blob.display()))?;
-            let (precision, params, macs, scratch) = match decoded.precision {
+            let loads = || format!("{} does not load in cb-core", blob.display());
+            let (int8, params, macs, scratch_bytes) = match decoded.precision {
                 cb_core::blob::Precision::F32 => {
-                    let m = cb_core::Model::from_bytes(&bytes)
-                        .with_context(|| format!("{} does not load in cb-core", blob.display()))?;
-                    let s = format!("{} f32 ({} bytes)", m.scratch_len(), 4 * m.scratch_len());
-                    ("f32", m.params(), m.macs(), s)
+                    let m = cb_core::Model::from_bytes(&bytes).with_context(loads)?;
+                    (false, m.params(), m.macs(), 4 * m.scratch_len())
                 }
                 cb_core::blob::Precision::Int8(_) => {
-                    let m = cb_core::quant::QuantModel::from_bytes(&bytes)
-                        .with_context(|| format!("{} does not load in cb-core", blob.display()))?;
-                    (
-                        "int8",
-                        m.params(),
-                        m.macs(),
-                        format!("{} bytes (int8)", m.scratch_len()),
-                    )
+                    let m = cb_core::quant::QuantModel::from_bytes(&bytes).with_context(loads)?;
+                    (true, m.params(), m.macs(), m.scratch_len())
                 }
             };
             let a = &decoded.architecture;
-            say!(
-                "{}: loads in cb-core (format version {}, {precision})",
-                blob.display(),
-                decoded.version
-            );
-            say!(
-                "input: {} x {} x {}",
-                a.input.channels,
-                a.input.height,
-                a.input.width
-            );
-            for (i, l) in a.layers.iter().enumerate() {
-                say!("  layer {i}: {l:?}");
+            let summary = cb_train::inspect::Summary {
+                file: blob.display().to_string(),
+                version: decoded.version,
+                precision: if int8 { "int8" } else { "f32" }.into(),
+                bytes: bytes.len(),
+                input: [a.input.channels, a.input.height, a.input.width].map(usize::from),
+                rows: cb_train::inspect::rows(a, int8)?,
+                params,
+                macs,
+                scratch_bytes,
+            };
+            if json {
+                say_raw(&(serde_json::to_string_pretty(&summary)? + "\n"))?;
+            } else {
+                say_raw(&cb_train::inspect::table(&summary))?;
             }
-            say!("heads: {:?}", a.heads);
-            say!("bytes: {}", bytes.len());
-            say!("parameters: {params}");
-            say!("MACs per forward pass: {macs}");
-            say!("scratch: {scratch}");
         }
         Command::Novelty(args) => novelty(args)?,
         Command::TreasureHunt(args) => treasure_hunt(args)?,

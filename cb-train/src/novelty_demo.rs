@@ -159,8 +159,8 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     // folder whole: a failed or killed run leaves the old results intact.
     let stage = crate::atomic_dir::staging(&cfg.out)?;
     let preprocess = Preprocess {
-        pixel_scale: 1.0 / 255.0,
         clip: cfg.train.clip,
+        ..Preprocess::default()
     };
     let blob = export::to_blob(&trained.net, &trained.stats, preprocess)?;
     let bytes = blob.to_bytes()?;

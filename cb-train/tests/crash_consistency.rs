@@ -117,8 +117,8 @@ fn demo_complete(dir: &Path, counts: &mut Counts) {
         &net,
         &meta.obs_stats,
         cb_core::blob::Preprocess {
-            pixel_scale: 1.0 / 255.0,
             clip: meta.clip,
+            ..cb_core::blob::Preprocess::default()
         },
     )
     .unwrap()

@@ -432,8 +432,8 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
 
 fn preprocess(clip: f32) -> Preprocess {
     Preprocess {
-        pixel_scale: 1.0 / 255.0,
         clip,
+        ..Preprocess::default()
     }
 }
 

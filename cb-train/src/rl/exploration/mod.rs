@@ -184,8 +184,8 @@ pub(crate) fn write_blob(
         net,
         stats,
         cb_core::blob::Preprocess {
-            pixel_scale: 1.0 / 255.0,
             clip,
+            ..cb_core::blob::Preprocess::default()
         },
     )?;
     let bytes = blob.to_bytes()?;
