@@ -24,6 +24,7 @@ pub mod out_lock;
 pub mod plot;
 pub mod quant_export;
 pub mod rl;
+pub mod stats;
 pub mod train;
 pub mod workers;
 

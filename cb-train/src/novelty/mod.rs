@@ -2,6 +2,8 @@
 //! the four novelty measures, the SDR metric and the Fig. 3 / Fig. 4 / Table 1
 //! pipeline.
 
+pub mod cells;
+pub mod config;
 pub mod distraction;
 pub mod experiment;
 pub mod report;

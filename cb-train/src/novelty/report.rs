@@ -8,8 +8,9 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::error::TrainError;
+use crate::novelty::cells::CellResult;
+use crate::novelty::config::{Method, NoveltyConfig};
 use crate::novelty::distraction::Distraction;
-use crate::novelty::experiment::{CellResult, Method, NoveltyConfig};
 use crate::novelty::sdr::{self, SdrReport};
 use crate::plot::{self, HeatMap, Series};
 
@@ -351,7 +352,7 @@ pub fn write_all(
         cells_run_now,
         run_seconds,
         compute_seconds: results.values().map(|r| r.seconds).sum(),
-        logged_wall_seconds: crate::novelty::experiment::logged_runs(out).1,
+        logged_wall_seconds: crate::novelty::cells::logged_runs(out).1,
         fig3,
         table1,
     };

@@ -3,144 +3,20 @@
 //! exists; then learning curves and a table.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use treasure_hunt::Onset;
 
 use crate::error::TrainError;
 use crate::json_file::write_json;
-use crate::rl::config::RlConfig;
+pub use crate::rl::experiment_config::{ExperimentConfig, FORMAT};
 use crate::rl::exploration::Method;
 use crate::rl::ppo::{self, RunSpec, RunSummary};
-
-/// The experiment's grid and the run settings shared by every cell.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ExperimentConfig {
-    /// Settings of each run (the world's onset is replaced per condition).
-    pub rl: RlConfig,
-    /// Methods.
-    pub methods: Vec<Method>,
-    /// Onset conditions.
-    pub onsets: Vec<Onset>,
-    /// Seeds.
-    pub seeds: Vec<u64>,
-    /// Refuse settings whose memory estimate is above this many MiB.
-    #[serde(default = "default_max_memory")]
-    pub max_memory_mib: u64,
-    /// Version of what a run computes for given settings; a folder of runs
-    /// from another version is refused, not mixed with new runs (2: the
-    /// no_std world's noise and one seeding lock for every module).
-    #[serde(default = "legacy_format")]
-    pub format: u32,
-}
-
-/// The current [`ExperimentConfig::format`].
-pub const FORMAT: u32 = 2;
-
-fn legacy_format() -> u32 {
-    1
-}
-
-fn default_max_memory() -> u64 {
-    crate::rl::config::DEFAULT_MAX_MEMORY_MIB
-}
-
-impl ExperimentConfig {
-    /// A pipeline check: every method and both onsets, one seed, 20,480
-    /// steps per run, 500-step episodes so that episodes end.
-    pub fn smoke(mut rl: RlConfig) -> Self {
-        rl.ppo.total_steps = 20_480;
-        rl.ppo.obs_norm_steps = 10;
-        rl.world.episode_steps = 500;
-        Self {
-            rl,
-            methods: Method::ALL.to_vec(),
-            onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
-            seeds: vec![0],
-            max_memory_mib: default_max_memory(),
-            format: FORMAT,
-        }
-    }
-
-    /// The paper's comparison at this machine's scale: six methods, both
-    /// onsets, three seeds (36 runs) with the config's run length.
-    pub fn standard(rl: RlConfig) -> Self {
-        Self {
-            rl,
-            methods: Method::ALL.to_vec(),
-            onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
-            seeds: vec![0, 1, 2],
-            max_memory_mib: default_max_memory(),
-            format: FORMAT,
-        }
-    }
-
-    /// The grid's runs, in grid order, each once (a method, onset or seed
-    /// given twice would otherwise make two workers write one folder).
-    pub fn runs(&self) -> Vec<(Onset, Method, u64)> {
-        let mut seen = std::collections::HashSet::new();
-        let mut v = Vec::new();
-        for &o in &self.onsets {
-            for &m in &self.methods {
-                for &s in &self.seeds {
-                    if seen.insert(run_name(o, m, s)) {
-                        v.push((o, m, s));
-                    }
-                }
-            }
-        }
-        v
-    }
-
-    fn validate(&self) -> Result<(), TrainError> {
-        self.rl.validate()?;
-        if self.methods.is_empty() || self.onsets.is_empty() || self.seeds.is_empty() {
-            return Err(TrainError::Config(
-                "the experiment needs at least one method, onset and seed".into(),
-            ));
-        }
-        for o in &self.onsets {
-            let mut w = self.rl.world;
-            w.onset = *o;
-            w.validate()?;
-        }
-        Ok(())
-    }
-}
-
-/// Folder name of one run.
-pub fn run_name(onset: Onset, method: Method, seed: u64) -> String {
-    format!("{}-{}-s{seed}", onset.name(), method.name())
-}
-
-/// A finished run's summary, if its folder has one.
-fn read_summary(dir: &Path) -> Option<RunSummary> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-    serde_json::from_str(&text).ok()
-}
-
-/// Mean and sample standard deviation (0 for one value; NaNs skipped).
-pub fn mean_sd(v: &[f32]) -> (f64, f64, usize) {
-    let v: Vec<f64> = v
-        .iter()
-        .filter(|x| x.is_finite())
-        .map(|&x| f64::from(x))
-        .collect();
-    let n = v.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN, 0);
-    }
-    let m = v.iter().sum::<f64>() / n as f64;
-    let sd = if n > 1 {
-        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
-    } else {
-        0.0
-    };
-    (m, sd, n)
-}
+pub use crate::rl::run_store::{read_summary, run_dir, run_name};
+pub use crate::stats::mean_sd;
 
 /// What a call to [`run`] did and found.
 #[derive(Debug, Clone, Serialize)]
@@ -300,9 +176,4 @@ pub fn report_only(exp: &ExperimentConfig, out: &Path) -> Result<Outcome, TrainE
         summaries,
         table,
     })
-}
-
-/// Folder of a run inside an experiment folder.
-pub fn run_dir(out: &Path, onset: Onset, method: Method, seed: u64) -> PathBuf {
-    out.join("runs").join(run_name(onset, method, seed))
 }

@@ -11,8 +11,10 @@ use serde::Deserialize;
 use crate::error::TrainError;
 use crate::plot::{Series, line_chart};
 use crate::rl::bench;
-use crate::rl::experiment::{ExperimentConfig, mean_sd, run_dir, run_name};
+use crate::rl::experiment_config::ExperimentConfig;
 use crate::rl::ppo::RunSummary;
+use crate::rl::run_store::{run_dir, run_name};
+use crate::stats::mean_sd;
 
 /// The columns of `metrics.csv` the report reads.
 #[derive(Debug, Clone, Copy, Deserialize)]

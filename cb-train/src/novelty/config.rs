@@ -1,0 +1,262 @@
+//! The static novelty experiment's settings: the methods under test, the
+//! grid of units (target class x retention x distraction x seed) and the
+//! training settings, with their validation.
+
+use rand::{SeedableRng, rngs::StdRng};
+use serde::{Deserialize, Serialize};
+
+use crate::error::TrainError;
+use crate::novelty::distraction::Distraction;
+use crate::novelty::simhash::SimHashConfig;
+use crate::train::TrainConfig;
+
+/// A novelty measure under test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Curiosity-Bottleneck: KL of the posterior from the prior.
+    Cb,
+    /// The CB network trained without the KL term; bonus = summed sigma.
+    CbNoKl,
+    /// Random Network Distillation: predictor error.
+    Rnd,
+    /// SimHash counts on BASS features.
+    SimHash,
+}
+
+impl Method {
+    /// All four, in the paper's table order.
+    pub const ALL: [Method; 4] = [Self::Cb, Self::CbNoKl, Self::Rnd, Self::SimHash];
+
+    /// Display name, as in the paper.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Cb => "CB",
+            Self::CbNoKl => "CB-noKL",
+            Self::Rnd => "RND",
+            Self::SimHash => "SimHash",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = TrainError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "cb" => Ok(Self::Cb),
+            "cb-nokl" => Ok(Self::CbNoKl),
+            "rnd" => Ok(Self::Rnd),
+            "simhash" => Ok(Self::SimHash),
+            other => Err(TrainError::Config(format!(
+                "unknown method {other:?} (cb, cb-nokl, rnd, simhash)"
+            ))),
+        }
+    }
+}
+
+/// Settings of one experiment. Everything here decides the results, so a
+/// folder's `config.json` must match for its finished cells to be reused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NoveltyConfig {
+    /// Data set label (`mnist` or `fashion-mnist`), used in titles.
+    pub dataset: String,
+    /// Target classes of Fig. 3 (no distraction, CB only).
+    pub fig3_targets: Vec<u8>,
+    /// Target classes of Fig. 4 (averaged into one heat map per method).
+    pub fig4_targets: Vec<u8>,
+    /// Retention ratios `p_t`, ascending.
+    pub p_t: Vec<f64>,
+    /// Distraction probabilities `p_d`, ascending.
+    pub p_d: Vec<f64>,
+    /// Seeds; results are averaged over them.
+    pub seeds: Vec<u64>,
+    /// Distraction types of Fig. 4.
+    pub distractions: Vec<Distraction>,
+    /// Methods of Fig. 4.
+    pub methods: Vec<Method>,
+    /// Training images drawn per class before the target is thinned (0 = all).
+    pub per_class: usize,
+    /// Passes over the training set.
+    pub epochs: usize,
+    /// Images per optimiser step.
+    pub batch_size: usize,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// CB's KL weight.
+    pub beta: f64,
+    /// Observation clip.
+    pub clip: f32,
+    /// SimHash settings.
+    pub simhash: SimHashConfig,
+}
+
+impl NoveltyConfig {
+    /// Quick mode: a 5 x 5 grid (0.1, 0.3, ..., 0.9), two Fig. 3 classes, one
+    /// Fig. 4 class, one seed, 500 training images per class, 10 epochs.
+    /// (4 epochs left CB's Fig. 3 curves flat or rising in a trial run on
+    /// MNIST; 10 made digit 7's fall monotonically.)
+    pub fn quick(dataset: &str) -> Self {
+        let odd = vec![0.1, 0.3, 0.5, 0.7, 0.9];
+        Self {
+            dataset: dataset.into(),
+            fig3_targets: vec![3, 7],
+            fig4_targets: vec![7],
+            p_t: odd.clone(),
+            p_d: odd,
+            seeds: vec![0],
+            distractions: Distraction::ALL.to_vec(),
+            methods: Method::ALL.to_vec(),
+            per_class: 500,
+            epochs: 10,
+            batch_size: 64,
+            lr: 1e-3,
+            beta: crate::loss::DEFAULT_BETA,
+            clip: 5.0,
+            simhash: SimHashConfig::default(),
+        }
+    }
+
+    /// Full mode: the paper's 9 x 9 grid (0.1, ..., 0.9), all ten classes in
+    /// both figures, three seeds, the whole training set.
+    pub fn full(dataset: &str) -> Self {
+        let nine: Vec<f64> = (1..=9).map(|i| f64::from(i) / 10.0).collect();
+        Self {
+            fig3_targets: (0..10).collect(),
+            fig4_targets: (0..10).collect(),
+            p_t: nine.clone(),
+            p_d: nine,
+            seeds: vec![0, 1, 2],
+            per_class: 0,
+            epochs: 10,
+            ..Self::quick(dataset)
+        }
+    }
+
+    /// Check ranges and shapes.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        let prob = |v: &[f64]| {
+            !v.is_empty()
+                && v.iter().all(|p| (0.0..=1.0).contains(p))
+                && v.windows(2).all(|w| w[0] < w[1])
+        };
+        if !prob(&self.p_t) || !prob(&self.p_d) {
+            return Err(TrainError::Config(
+                "p_t and p_d must be non-empty, ascending, within [0, 1]".into(),
+            ));
+        }
+        if self
+            .fig3_targets
+            .iter()
+            .chain(&self.fig4_targets)
+            .any(|&t| t > 9)
+        {
+            return Err(TrainError::Config("target classes must be 0-9".into()));
+        }
+        if self.seeds.is_empty() || self.epochs == 0 || self.batch_size == 0 {
+            return Err(TrainError::Config(
+                "seeds, epochs and batch size must be non-empty/positive".into(),
+            ));
+        }
+        let lr_ok = self.lr.is_finite() && self.lr > 0.0;
+        let beta_ok = self.beta.is_finite() && self.beta >= 0.0;
+        if !lr_ok || !beta_ok {
+            return Err(TrainError::Config("lr must be > 0 and beta >= 0".into()));
+        }
+        if !(self.clip.is_finite() && self.clip > 0.0) {
+            return Err(TrainError::Config("clip must be > 0".into()));
+        }
+        Ok(())
+    }
+
+    /// The trainer settings of one method at `beta` with `seed`.
+    pub(crate) fn train_config(&self, beta: f64, seed: u64) -> TrainConfig {
+        TrainConfig {
+            epochs: self.epochs,
+            batch_size: self.batch_size,
+            lr: self.lr,
+            beta,
+            seed,
+            clip: self.clip,
+            progress: false,
+        }
+    }
+
+    /// Every unit of the experiment, Fig. 3 first.
+    pub fn units(&self) -> Vec<Unit> {
+        let mut out = Vec::new();
+        for &seed in &self.seeds {
+            for &target in &self.fig3_targets {
+                for &p_t in &self.p_t {
+                    out.push(Unit {
+                        distraction: None,
+                        target,
+                        p_t,
+                        p_d: 0.0,
+                        seed,
+                    });
+                }
+            }
+        }
+        for &seed in &self.seeds {
+            for &d in &self.distractions {
+                for &target in &self.fig4_targets {
+                    for &p_t in &self.p_t {
+                        for &p_d in &self.p_d {
+                            out.push(Unit {
+                                distraction: Some(d),
+                                target,
+                                p_t,
+                                p_d,
+                                seed,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+}
+
+/// One training set of the experiment: Fig. 3 when `distraction` is `None`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Unit {
+    /// Distraction type (Fig. 4), or none (Fig. 3).
+    pub distraction: Option<Distraction>,
+    /// Target class.
+    pub target: u8,
+    /// Retention ratio.
+    pub p_t: f64,
+    /// Distraction probability (0 for Fig. 3).
+    pub p_d: f64,
+    /// Seed.
+    pub seed: u64,
+}
+
+impl Unit {
+    /// File-name key.
+    pub fn key(&self) -> String {
+        match self.distraction {
+            None => format!("fig3_t{}_pt{:.2}_s{}", self.target, self.p_t, self.seed),
+            Some(d) => format!(
+                "fig4_{}_t{}_pt{:.2}_pd{:.2}_s{}",
+                d.name(),
+                self.target,
+                self.p_t,
+                self.p_d,
+                self.seed
+            ),
+        }
+    }
+
+    /// A generator of its own for each unit and `purpose`.
+    pub(crate) fn stream(&self, purpose: u64) -> StdRng {
+        // FNV-1a of the key, so every unit and purpose has its own stream.
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in self.key().bytes().chain(purpose.to_le_bytes()) {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        StdRng::seed_from_u64(h)
+    }
+}
