@@ -1,10 +1,12 @@
 //! The runs that the host simulator and the firmware must agree on, named
 //! once so both build the same world and agent from the same seed.
 
-use treasure_hunt::{Onset, WorldConfig};
+use treasure_hunt::{Action, Onset, WorldConfig};
 
-use crate::agent::AgentConfig;
+use crate::agent::{Agent, AgentConfig};
+use crate::error::{AgentError, Role};
 use crate::link::LinkConfig;
+use crate::net::{Net, Precision};
 
 /// Salt between the world's seed and the agent's sampling seed, so the two
 /// generators never share a stream.
@@ -41,6 +43,32 @@ impl Scenario {
             steps,
             seed,
         }
+    }
+
+    /// The agent for this scenario's world from a policy and a compressor
+    /// blob: each blob's role, input size and action count are checked, and
+    /// both must have precision `precision` (or, for `None`, the policy's).
+    // Inlined, the agent is built in its caller's frame: on a device this
+    // saves a second copy of its ~4 KiB state on the stack.
+    #[inline(always)]
+    pub fn agent<'a>(
+        &self,
+        policy: &'a [u8],
+        compressor: &'a [u8],
+        precision: Option<Precision>,
+    ) -> Result<Agent<'a>, AgentError> {
+        let policy = Net::from_bytes(policy, Role::Policy)?;
+        let compressor = Net::from_bytes(compressor, Role::Compressor)?;
+        let want = precision.unwrap_or(policy.precision());
+        let agent = Agent::new(
+            policy,
+            compressor,
+            self.world.obs_len(),
+            Action::COUNT,
+            self.agent,
+        )?;
+        agent.require_precision(want)?;
+        Ok(agent)
     }
 
     /// What the firmware runs and CI compares with the host: the shipped

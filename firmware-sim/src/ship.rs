@@ -13,7 +13,7 @@ use treasure_hunt::{Onset, World};
 
 use crate::decode::decode_all;
 use crate::report::Report;
-use crate::simulate::{agent, simulate};
+use crate::simulate::simulate;
 
 /// Figures of one recorded scenario, as the tests compare them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -133,7 +133,8 @@ pub fn ship(
     }
     let main = main_scenario();
     let calibration_seed = 1000;
-    let mut f32_agent = agent(&policy, &compressor, &main)
+    let mut f32_agent = main
+        .agent(&policy, &compressor, None)
         .with_context(|| format!("loading the blobs of {}", run.display()))?;
     let frames = calibration_frames(&mut f32_agent, &main, calibration_steps, calibration_seed)?;
     let quantise = |bytes: &[u8], what: &str| -> Result<Vec<u8>> {

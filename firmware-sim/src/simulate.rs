@@ -3,11 +3,10 @@
 
 use cb_onboard::link::Link;
 use cb_onboard::{
-    Agent, AgentError, Buffers, LoopTotals, Net, Precision, Role, Scenario, StepTiming,
-    run_closed_loop,
+    Agent, AgentError, Buffers, LoopTotals, Precision, Scenario, StepTiming, run_closed_loop,
 };
 use serde::Serialize;
-use treasure_hunt::{Action, World};
+use treasure_hunt::World;
 
 use crate::host::{InstantClock, VecSink};
 
@@ -55,35 +54,13 @@ pub struct SimRun {
     pub compressor_macs: usize,
 }
 
-/// Load both blobs as an agent for `scenario`'s world: each blob's role,
-/// input size and action count are checked, and both must have the same
-/// precision.
-pub fn agent<'a>(
-    policy: &'a [u8],
-    compressor: &'a [u8],
-    scenario: &Scenario,
-) -> Result<Agent<'a>, AgentError> {
-    let policy = Net::from_bytes(policy, Role::Policy)?;
-    let compressor = Net::from_bytes(compressor, Role::Compressor)?;
-    let precision = policy.precision();
-    let agent = Agent::new(
-        policy,
-        compressor,
-        scenario.world.obs_len(),
-        Action::COUNT,
-        scenario.agent,
-    )?;
-    agent.require_precision(precision)?;
-    Ok(agent)
-}
-
 /// Run `scenario` with the given policy and compressor blobs.
 pub fn simulate(
     policy: &[u8],
     compressor: &[u8],
     scenario: &Scenario,
 ) -> Result<SimRun, AgentError> {
-    let mut agent = agent(policy, compressor, scenario)?;
+    let mut agent = scenario.agent(policy, compressor, None)?;
     let mut world = World::new(scenario.world, scenario.seed)?;
     let mut link: Link<VecSink, LINK_BUFFER> = Link::new(VecSink::default(), scenario.link)?;
     let len = scenario.world.obs_len();

@@ -9,11 +9,11 @@
 
 use cb_onboard::link::Link;
 use cb_onboard::{
-    Agent, AgentError, Buffers, ByteSink, Clock, Net, Precision, Role, Scenario, run_closed_loop,
+    Agent, AgentError, Buffers, ByteSink, Clock, Precision, Scenario, run_closed_loop,
 };
 use cortex_m::peripheral::{SYST, syst::SystClkSource};
 use cortex_m_semihosting::{debug, hprintln, nr};
-use treasure_hunt::{Action, World};
+use treasure_hunt::World;
 
 /// Bytes of the link's encoding buffer (the host simulator uses the same).
 pub const LINK_BUFFER: usize = 1024;
@@ -134,11 +134,16 @@ pub fn stack_peak() -> usize {
     top - p
 }
 
-fn fail(what: &str, e: AgentError) -> ! {
-    hprintln!("error: {}: {}", what, e);
-    debug::exit(debug::EXIT_FAILURE);
+/// End the QEMU run with `code`.
+fn exit(code: debug::ExitStatus) -> ! {
+    debug::exit(code);
     #[allow(clippy::empty_loop)]
     loop {}
+}
+
+fn fail(what: &str, e: AgentError) -> ! {
+    hprintln!("error: {}: {}", what, e);
+    exit(debug::EXIT_FAILURE)
 }
 
 /// Run the firmware scenario ([`Scenario::firmware`]) with the given blobs,
@@ -153,26 +158,13 @@ pub fn run<const SF: usize, const SI: usize>(
     paint_stack();
     let Some(peripherals) = cortex_m::Peripherals::take() else {
         hprintln!("error: peripherals taken");
-        debug::exit(debug::EXIT_FAILURE);
-        #[allow(clippy::empty_loop)]
-        loop {}
+        exit(debug::EXIT_FAILURE)
     };
     let mut clock = SysTickClock::start(peripherals.SYST);
     let calibration_ticks = calibrate(&mut clock);
     let scenario = Scenario::firmware();
-    let policy = Net::from_bytes(policy, Role::Policy).unwrap_or_else(|e| fail("policy", e));
-    let compressor =
-        Net::from_bytes(compressor, Role::Compressor).unwrap_or_else(|e| fail("compressor", e));
-    let mut agent = Agent::new(
-        policy,
-        compressor,
-        scenario.world.obs_len(),
-        Action::COUNT,
-        scenario.agent,
-    )
-    .unwrap_or_else(|e| fail("agent", e));
-    agent
-        .require_precision(precision)
+    let mut agent = scenario
+        .agent(policy, compressor, Some(precision))
         .unwrap_or_else(|e| fail("agent", e));
     let mut world = World::new(scenario.world, scenario.seed)
         .unwrap_or_else(|e| fail("world", AgentError::World(e)));
@@ -228,15 +220,11 @@ pub fn run<const SF: usize, const SI: usize>(
         agent.scratch_i8(),
         core::mem::size_of::<Agent<'_>>()
     );
-    debug::exit(debug::EXIT_SUCCESS);
-    #[allow(clippy::empty_loop)]
-    loop {}
+    exit(debug::EXIT_SUCCESS)
 }
 
 #[panic_handler]
 fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
     hprintln!("panic: {}", info);
-    debug::exit(debug::EXIT_FAILURE);
-    #[allow(clippy::empty_loop)]
-    loop {}
+    exit(debug::EXIT_FAILURE)
 }
