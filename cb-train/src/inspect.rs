@@ -2,6 +2,7 @@
 //! Keras' `summary()` print one), with totals, or as JSON for scripts.
 
 use cb_core::blob::{Architecture, Layer};
+use cb_core::kernels::conv2d::Conv2dShape;
 use serde::Serialize;
 
 use crate::error::TrainError;
@@ -46,8 +47,8 @@ pub struct Summary {
     pub scratch_bytes: usize,
 }
 
-/// The rows of `arch` with `bytes_per_value` bytes per weight and activation
-/// (4 for f32, 1 for int8; int8 biases are int32, counted as 4).
+/// The rows of `arch`, with 4 bytes per weight and activation for f32 and 1
+/// for `int8` (int8 biases are int32, counted as 4).
 pub fn rows(arch: &Architecture, int8: bool) -> Result<Vec<Row>, TrainError> {
     let value = if int8 { 1 } else { 4 };
     let bad = || TrainError::Config("the architecture's shapes overflow".into());
@@ -67,19 +68,18 @@ pub fn rows(arch: &Architecture, int8: bool) -> Result<Vec<Row>, TrainError> {
                 padding,
             } => {
                 let [c, h, w] = <[usize; 3]>::try_from(shape.clone()).map_err(|_| bad())?;
-                let dim = |x: usize, a: usize| {
-                    let (k, s, p) = (
-                        usize::from(kernel[a]),
-                        usize::from(stride[a]).max(1),
-                        usize::from(padding[a]),
-                    );
-                    (x + 2 * p)
-                        .checked_sub(k)
-                        .map(|v| v / s + 1)
-                        .ok_or_else(bad)
+                // cb-core's own geometry, so the shapes here are the ones it runs
+                let conv = Conv2dShape {
+                    in_c: c,
+                    in_h: h,
+                    in_w: w,
+                    out_c: usize::from(out_channels),
+                    kernel: kernel.map(usize::from),
+                    stride: stride.map(usize::from),
+                    padding: padding.map(usize::from),
                 };
-                let (oc, oh, ow) = (usize::from(out_channels), dim(h, 0)?, dim(w, 1)?);
-                let k = usize::from(kernel[0]) * usize::from(kernel[1]) * c;
+                let [oh, ow] = conv.out_hw().ok_or_else(bad)?;
+                let (oc, k) = (conv.out_c, conv.patch_len().ok_or_else(bad)?);
                 shape = vec![oc, oh, ow];
                 (
                     format!("conv {}x{}/{}", kernel[0], kernel[1], stride[0]),

@@ -304,25 +304,33 @@ impl RlConfig {
     /// that asks for terabytes is refused instead of aborting the process.
     pub fn memory_estimate(&self) -> (u128, String) {
         let side = self.world.image_side() as u128;
-        let (mut c, mut h) = (1u128, side);
-        let (mut params, mut acts) = (0u128, 0u128);
-        for &out in &self.net.convs {
-            let out = u128::from(out);
-            params += 9 * c * out + out;
-            h = h.div_ceil(2);
-            acts += out * h * h;
-            c = out;
-        }
-        let flat = c * h * h;
-        let dense = u128::from(self.net.dense);
-        // trunk dense layer, then the widest heads any method puts on it:
-        // policy and values, CB's mu and sigma (latent), RND / Dynamics
-        // features, and the forward model
         let b = &self.bonus;
-        let (latent, features) = (u128::from(b.latent), u128::from(b.features));
-        params += flat * dense + dense + dense * (7 + 2 * latent + features) + 2 * latent;
-        params += (features + 5) * 64 + 64 * features;
-        acts += dense + 2 * latent + features;
+        // The trunk with the widest heads any method puts on it (policy and
+        // values, CB's mu and sigma), walked as `cb-train inspect` walks a
+        // blob; then RND / Dynamics' feature head and the forward model.
+        let arch = self.net.architecture(
+            self.world.image_side(),
+            Heads {
+                latent: Some(b.latent),
+                policy_actions: Some(5),
+                value_outputs: Some(2),
+            },
+        );
+        let rows = arch
+            .ok()
+            .and_then(|a| crate::inspect::rows(&a, false).ok())
+            .unwrap_or_default();
+        let (dense, features) = (u128::from(self.net.dense), u128::from(b.features));
+        let params = rows.iter().map(|r| r.params as u128).sum::<u128>()
+            + dense * features
+            + features
+            + (features + 5) * 64
+            + 64 * features;
+        let acts = rows
+            .iter()
+            .map(|r| r.activation_bytes as u128 / 4)
+            .sum::<u128>()
+            + features;
         let p = &self.ppo;
         let samples = p.envs as u128 * p.rollout as u128;
         let minibatch = samples / (p.minibatches.max(1) as u128);
