@@ -22,11 +22,6 @@ fn say_raw(text: &str) -> Result<()> {
     cb_blob::fileio::print(text).context("writing to stdout")
 }
 
-/// [`cb_blob::fileio::write_atomic`], with the error as an `anyhow` one.
-fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
-    Ok(cb_blob::fileio::write_atomic(path, bytes)?)
-}
-
 #[derive(Parser)]
 #[command(
     version,
@@ -383,10 +378,10 @@ fn run(cli: Cli) -> Result<()> {
                     (bytes, Some(r))
                 }
             };
-            write_atomic(&out, &bytes)?;
+            cb_train::json_file::write_file(&out, &bytes)?;
             if let Some(r) = report {
                 let path = out.with_extension("report.json");
-                write_atomic(&path, (serde_json::to_string_pretty(&r)? + "\n").as_bytes())?;
+                cb_train::json_file::write_json(&path, &r)?;
                 say!(
                     "int8: {} B vs f32 {} B ({:.1}%), {} parameters",
                     r.int8_bytes,

@@ -164,20 +164,16 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     };
     let blob = export::to_blob(&trained.net, &trained.stats, preprocess)?;
     let bytes = blob.to_bytes()?;
-    let blob_path = stage.join("compressor.cbnb");
-    std::fs::write(&blob_path, &bytes).map_err(|e| TrainError::io(&blob_path, e))?;
+    crate::json_file::write_file(&stage.join("compressor.cbnb"), &bytes)?;
     let log_path = stage.join("train_log.csv");
-    let mut w = csv::Writer::from_path(&log_path).map_err(|e| TrainError::Data {
-        path: log_path.clone(),
-        reason: e.to_string(),
-    })?;
+    let mut w = crate::json_file::csv_buffer();
     for row in previous_log.iter().chain(&trained.log) {
         w.serialize(row).map_err(|e| TrainError::Data {
             path: log_path.clone(),
             reason: e.to_string(),
         })?;
     }
-    w.flush().map_err(|e| TrainError::io(&log_path, e))?;
+    crate::json_file::write_csv(&log_path, w)?;
     let meta = crate::checkpoint::Meta {
         architecture: arch.clone(),
         decoder_out: Some(10),
@@ -227,9 +223,7 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         final_loss,
         train_seconds,
     };
-    let json_path = stage.join("result.json");
-    let json = serde_json::to_string_pretty(&result).map_err(|e| TrainError::Internal(leak(e)))?;
-    std::fs::write(&json_path, json).map_err(|e| TrainError::io(&json_path, e))?;
+    crate::json_file::write_json(&stage.join("result.json"), &result)?;
     crate::atomic_dir::commit(&stage, &cfg.out)?;
     if result.rare_kl <= result.common_kl {
         return Err(TrainError::Config(format!(
@@ -259,8 +253,4 @@ fn read_log(checkpoint: &std::path::Path) -> Result<Vec<train::LogRow>, TrainErr
             path,
             reason: e.to_string(),
         })
-}
-
-fn leak(_: serde_json::Error) -> &'static str {
-    "serialising the result"
 }

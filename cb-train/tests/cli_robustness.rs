@@ -17,6 +17,17 @@ fn fails_with(o: &Output, want: &str) {
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
 }
 
+/// Run `cmd` with its stdout closed before it writes (as `| head -0`).
+fn with_closed_stdout(cmd: &mut Command) -> Output {
+    let mut child = cmd
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    child.wait_with_output().unwrap()
+}
+
 fn idx(path: &Path, dims: &[u32], data: &[u8]) {
     let mut v = vec![0, 0, 8, dims.len() as u8];
     for d in dims {
@@ -94,15 +105,7 @@ fn inspect_bounds_its_read_and_survives_a_closed_or_full_stdout() {
         "more than",
     );
     let b = blob(root.path());
-    let mut child = bin()
-        .arg("inspect")
-        .arg(&b)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let o = child.wait_with_output().unwrap();
+    let o = with_closed_stdout(bin().arg("inspect").arg(&b));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(
         o.stderr.is_empty(),
@@ -143,19 +146,15 @@ fn export_refuses_calibration_images_of_another_size() {
     assert!(!root.path().join("q.cbnb").exists());
     // a good int8 export with its stdout closed still writes blob and report
     let q = root.path().join("q.cbnb");
-    let mut child = bin()
-        .args(["export", "--precision", "int8", "--checkpoint"])
-        .arg(out.join("checkpoint"))
-        .arg("--out")
-        .arg(&q)
-        .arg("--calibration")
-        .arg(&good)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    drop(child.stdout.take());
-    let o = child.wait_with_output().unwrap();
+    let o = with_closed_stdout(
+        bin()
+            .args(["export", "--precision", "int8", "--checkpoint"])
+            .arg(out.join("checkpoint"))
+            .arg("--out")
+            .arg(&q)
+            .arg("--calibration")
+            .arg(&good),
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     cb_core::quant::QuantModel::from_bytes(&std::fs::read(&q).unwrap()).unwrap();
     assert!(q.with_extension("report.json").is_file());

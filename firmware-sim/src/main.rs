@@ -261,10 +261,11 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
     let mut failed = Vec::new();
     for &p in &args.precision {
         let precision = Precision::from(p);
-        let elf = match &args.elf_dir {
-            Some(d) => d.join(qemu::default_elf(precision).file_name().unwrap_or_default()),
-            None => qemu::default_elf(precision),
-        };
+        let elf = args
+            .elf_dir
+            .clone()
+            .unwrap_or_else(qemu::default_elf_dir)
+            .join(qemu::elf_name(precision));
         let fw = qemu::run(&args.qemu, &elf, &args.out.join(precision.to_string()))?;
         let (policy, compressor) = shipped::blobs(precision);
         let host = simulate::simulate(policy, compressor, &scenario)?;

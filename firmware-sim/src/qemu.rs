@@ -192,13 +192,16 @@ pub fn passes(c: &Comparison, precision: Precision) -> bool {
         }
 }
 
-/// Default place of a firmware ELF built in `firmware/`.
-pub fn default_elf(precision: Precision) -> PathBuf {
-    let name = match precision {
+/// File name of the firmware image of the agent of `precision`.
+pub fn elf_name(precision: Precision) -> &'static str {
+    match precision {
         Precision::F32 => "agent-f32",
         Precision::Int8 => "agent-int8",
-    };
+    }
+}
+
+/// Folder of the firmware images built in `firmware/`.
+pub fn default_elf_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../firmware/target/thumbv7em-none-eabihf/release")
-        .join(name)
 }

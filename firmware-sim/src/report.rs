@@ -80,27 +80,27 @@ pub struct Report {
     pub memory: Option<Memory>,
 }
 
-fn percentiles(mut v: Vec<u64>) -> Percentiles {
-    v.sort_unstable();
-    let at = |q: f64| {
-        if v.is_empty() {
-            return f64::NAN;
-        }
-        let i = ((v.len() - 1) as f64 * q).round() as usize;
-        v[i.min(v.len() - 1)] as f64 / 1e3
-    };
+/// The `q` quantile of sorted values (nearest rank), NaN for none.
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    let i = ((sorted.len().max(1) - 1) as f64 * q).round() as usize;
+    sorted.get(i).copied().unwrap_or(f64::NAN)
+}
+
+fn percentiles(ns: impl Iterator<Item = u64>) -> Percentiles {
+    let mut us: Vec<f64> = ns.map(|t| t as f64 / 1e3).collect();
+    us.sort_unstable_by(f64::total_cmp);
     Percentiles {
-        p50_us: at(0.5),
-        p99_us: at(0.99),
+        p50_us: quantile(&us, 0.5),
+        p99_us: quantile(&us, 0.99),
     }
 }
 
 /// Host timing (nanosecond ticks) as percentiles.
 pub fn compute(timing: &[StepTiming]) -> Compute {
     Compute {
-        policy: percentiles(timing.iter().map(|t| t.policy).collect()),
-        compressor: percentiles(timing.iter().map(|t| t.compressor).collect()),
-        step: percentiles(timing.iter().map(|t| t.total).collect()),
+        policy: percentiles(timing.iter().map(|t| t.policy)),
+        compressor: percentiles(timing.iter().map(|t| t.compressor)),
+        step: percentiles(timing.iter().map(|t| t.total)),
     }
 }
 
@@ -138,10 +138,7 @@ impl Report {
         let ratio = |a: f64, b: usize| if b > 0 { a / b as f64 } else { f64::NAN };
         let steps = n[0] + n[1] + nonfinite;
         bonuses.sort_unstable_by(f64::total_cmp);
-        let q = |p: f64| {
-            let i = ((bonuses.len().max(1) - 1) as f64 * p).round() as usize;
-            bonuses.get(i).copied().unwrap_or(f64::NAN)
-        };
+        let q = |p: f64| quantile(&bonuses, p);
         Ok(Self {
             hello,
             end,
