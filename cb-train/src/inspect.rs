@@ -47,11 +47,48 @@ pub struct Summary {
     pub scratch_bytes: usize,
 }
 
+/// Read a blob file, load it in cb-core (f32 or int8, as its header says)
+/// and summarise it: the load is the check that cb-core accepts it.
+pub fn summarise(path: &std::path::Path) -> Result<Summary, TrainError> {
+    let bytes = cb_blob::fileio::read_bounded(path, cb_blob::fileio::MAX_BLOB_BYTES)
+        .map_err(TrainError::File)?;
+    let bad_blob = |what, source| TrainError::BlobFile {
+        path: path.to_path_buf(),
+        what,
+        source,
+    };
+    let decoded =
+        cb_core::blob::decode(&bytes).map_err(|e| bad_blob("is not a readable blob", e))?;
+    let loads = |e| bad_blob("does not load in cb-core", e);
+    let (int8, params, macs, scratch_bytes) = match decoded.precision {
+        cb_core::blob::Precision::F32 => {
+            let m = cb_core::Model::from_bytes(&bytes).map_err(loads)?;
+            (false, m.params(), m.macs(), 4 * m.scratch_len())
+        }
+        cb_core::blob::Precision::Int8(_) => {
+            let m = cb_core::quant::QuantModel::from_bytes(&bytes).map_err(loads)?;
+            (true, m.params(), m.macs(), m.scratch_len())
+        }
+    };
+    let a = &decoded.architecture;
+    Ok(Summary {
+        file: path.display().to_string(),
+        version: decoded.version,
+        precision: if int8 { "int8" } else { "f32" }.into(),
+        bytes: bytes.len(),
+        input: [a.input.channels, a.input.height, a.input.width].map(usize::from),
+        rows: rows(a, int8)?,
+        params,
+        macs,
+        scratch_bytes,
+    })
+}
+
 /// The rows of `arch`, with 4 bytes per weight and activation for f32 and 1
 /// for `int8` (int8 biases are int32, counted as 4).
 pub fn rows(arch: &Architecture, int8: bool) -> Result<Vec<Row>, TrainError> {
     let value = if int8 { 1 } else { 4 };
-    let bad = || TrainError::Config("the architecture's shapes overflow".into());
+    let bad = || TrainError::Architecture("the shapes overflow".into());
     let i = &arch.input;
     let mut shape = vec![
         usize::from(i.channels),

@@ -1,0 +1,136 @@
+//! `cb-train novelty`: the static novelty experiment (Fig. 3, Fig. 4, Table 1).
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use cb_train::novelty::experiment::{self, NoveltyConfig, RunOptions};
+
+/// Protocol size.
+#[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
+enum Mode {
+    /// 5 x 5 grid, 2 Fig. 3 classes, 1 Fig. 4 class, 1 seed, 500 images per
+    /// class (minutes; see docs/results/novelty-static.md).
+    Quick,
+    /// The paper's 9 x 9 grid, all classes, 3 seeds, all images (days).
+    Full,
+}
+
+/// Flags of `novelty`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// mnist or fashion-mnist (selects the paper's reference numbers too).
+    #[arg(long, default_value = "mnist")]
+    dataset: String,
+    /// Folder with the four IDX files; defaults to data/<dataset> (filled by
+    /// `data fetch`).
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Output folder; defaults to out/novelty/<dataset>-<mode>.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Protocol size.
+    #[arg(long, value_enum, default_value = "quick")]
+    mode: Mode,
+    /// Worker threads (cells trained at once).
+    #[arg(long, default_value_t = 2)]
+    jobs: usize,
+    /// Override: passes over the training set.
+    #[arg(long)]
+    epochs: Option<usize>,
+    /// Override: training images per class (0 = all).
+    #[arg(long)]
+    per_class: Option<usize>,
+    /// Override: CB's KL weight beta.
+    #[arg(long)]
+    beta: Option<f64>,
+    /// Override: seeds, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    seeds: Option<Vec<u64>>,
+    /// Override: target classes of both figures, comma-separated.
+    #[arg(long, value_delimiter = ',')]
+    targets: Option<Vec<u8>>,
+    /// Override: distractions (box, noise, object), comma-separated; `none`
+    /// runs Fig. 3 only.
+    #[arg(long, value_delimiter = ',')]
+    distractions: Option<Vec<String>>,
+}
+
+/// The experiment's settings: the mode's, then each override.
+fn config(a: &Args) -> Result<NoveltyConfig> {
+    let mut cfg = match a.mode {
+        Mode::Quick => NoveltyConfig::quick(&a.dataset),
+        Mode::Full => NoveltyConfig::full(&a.dataset),
+    };
+    if let Some(e) = a.epochs {
+        cfg.epochs = e;
+    }
+    if let Some(p) = a.per_class {
+        cfg.per_class = p;
+    }
+    if let Some(b) = a.beta {
+        cfg.beta = b;
+    }
+    if let Some(s) = &a.seeds {
+        cfg.seeds = s.clone();
+    }
+    if let Some(t) = &a.targets {
+        cfg.fig3_targets = t.clone();
+        cfg.fig4_targets = t.clone();
+    }
+    if let Some(d) = &a.distractions {
+        cfg.distractions = d
+            .iter()
+            .filter(|s| s.as_str() != "none")
+            .map(|s| s.parse())
+            .collect::<Result<_, cb_train::TrainError>>()?;
+    }
+    Ok(cfg)
+}
+
+/// Run the missing cells, write the report and print Table 1 and Fig. 3.
+pub fn run(a: Args) -> Result<()> {
+    if !["mnist", "fashion-mnist"].contains(&a.dataset.as_str()) {
+        anyhow::bail!("--dataset must be mnist or fashion-mnist");
+    }
+    let cfg = config(&a)?;
+    let mode_name = match a.mode {
+        Mode::Quick => "quick",
+        Mode::Full => "full",
+    };
+    let opts = RunOptions {
+        data_dir: a
+            .data_dir
+            .unwrap_or_else(|| PathBuf::from("data").join(&a.dataset)),
+        out: a
+            .out
+            .unwrap_or_else(|| PathBuf::from(format!("out/novelty/{}-{mode_name}", a.dataset))),
+        jobs: a.jobs,
+        progress: true,
+    };
+    super::require_data(&opts.data_dir, &a.dataset)?;
+    let s = experiment::run(&cfg, &opts)?;
+    say!(
+        "{}: {} of {} cells done ({} now, {:.0} s wall)",
+        s.dataset,
+        s.cells_done,
+        s.cells_total,
+        s.cells_run_now,
+        s.run_seconds
+    );
+    crate::output::say_raw(&cb_train::novelty::report::table1_markdown(&cfg, &s))?;
+    for c in &s.fig3 {
+        say!(
+            "Fig. 3 class {}: KL {:?} over p_t {:?}; Spearman {:.2}, non-increasing: {}",
+            c.target,
+            c.mean_kl
+                .iter()
+                .map(|v| (v * 100.0).round() / 100.0)
+                .collect::<Vec<_>>(),
+            c.p_t,
+            c.spearman,
+            c.non_increasing
+        );
+    }
+    say!("report: {}", opts.out.join("report.md").display());
+    Ok(())
+}
