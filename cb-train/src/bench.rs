@@ -11,6 +11,7 @@ use crate::export::to_blob;
 use crate::loss::kl_per_sample;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
+use crate::stats::median;
 
 /// Single-core peak of this machine's f32 multiply-accumulate rate, from the
 /// nominal clock in `/proc/cpuinfo` (2.6 GHz) x 2 FMA ports x 8 AVX2 lanes.
@@ -27,11 +28,6 @@ pub struct BenchRow {
     pub burn_us: f64,
     /// Median cb-core latency, microseconds.
     pub core_us: f64,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
 }
 
 /// Time `rounds` alternating rounds of `per_round` forward passes each in burn

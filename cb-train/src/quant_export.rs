@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::data::idx;
 use crate::error::TrainError;
-use crate::novelty::sdr::spearman;
+use crate::stats::spearman;
 
 /// What an int8 export measured.
 #[derive(Debug, Clone, Serialize)]
@@ -65,7 +65,7 @@ pub fn quantise_and_report(
     let fm = cb_core::Model::from_bytes(&f32_bytes)?;
     let input = &f32_blob.architecture.input;
     if input.channels != 1 {
-        return Err(TrainError::Config(format!(
+        return Err(TrainError::Architecture(format!(
             "the model takes {} channels; IDX images have 1",
             input.channels
         )));

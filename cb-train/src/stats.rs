@@ -1,4 +1,5 @@
-//! Summary statistics shared by the experiments' reports.
+//! Summary statistics shared by the experiments, their reports and the
+//! benchmarks: means, standard deviations, medians and rank correlations.
 
 /// Mean and sample standard deviation (0 for one value; NaNs skipped).
 pub fn mean_sd(v: &[f32]) -> (f64, f64, usize) {
@@ -18,4 +19,121 @@ pub fn mean_sd(v: &[f32]) -> (f64, f64, usize) {
         0.0
     };
     (m, sd, n)
+}
+
+/// Mean of `v`; `None` when it is empty.
+pub fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// Mean of `v`; NaN when it is empty.
+pub fn mean_or_nan(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// Mean of `v` summed in f32; NaN when it is empty (a metric with nothing
+/// to average, e.g. no episode ended).
+pub fn mean_f32(v: &[f32]) -> f32 {
+    if v.is_empty() {
+        f32::NAN
+    } else {
+        v.iter().sum::<f32>() / v.len() as f32
+    }
+}
+
+/// Population standard deviation (divide by the count); NaN when empty.
+pub fn sd_population(v: &[f64]) -> f64 {
+    let m = mean_or_nan(v);
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
+}
+
+/// Median of `v` (the mean of the middle two for an even count; NaN when
+/// empty).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// Ranks with ties given their average rank (1-based).
+fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+            j += 1;
+        }
+        let avg = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &idx[i..=j] {
+            r[k] = avg;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Pearson correlation; NaN if either side is constant or lengths differ.
+pub fn pearson(x: &[f64], y: &[f64]) -> f64 {
+    if x.len() != y.len() || x.is_empty() {
+        return f64::NAN;
+    }
+    let (mx, my) = (mean_or_nan(x), mean_or_nan(y));
+    let mut sxy = 0.0;
+    let mut sxx = 0.0;
+    let mut syy = 0.0;
+    for (a, b) in x.iter().zip(y) {
+        sxy += (a - mx) * (b - my);
+        sxx += (a - mx).powi(2);
+        syy += (b - my).powi(2);
+    }
+    sxy / (sxx * syy).sqrt()
+}
+
+/// Spearman rank correlation (Pearson on average ranks, so ties are handled).
+pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
+    pearson(&ranks(x), &ranks(y))
+}
+
+/// Whether `v` never increases from one element to the next.
+pub fn non_increasing(v: &[f64]) -> bool {
+    v.windows(2).all(|w| w[1] <= w[0])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_handles_ties_and_monotone_maps() {
+        assert!((spearman(&[1.0, 2.0, 3.0], &[10.0, 100.0, 1000.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&[3.0, 2.0, 1.0], &[0.0, 5.0, 6.0]) + 1.0).abs() < 1e-12);
+        // x = [1, 2, 2, 3] ranks [1, 2.5, 2.5, 4]; y ranks [1, 2, 3, 4]:
+        // Pearson of those = 0.9486832980505138.
+        let r = spearman(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 3.0, 4.0]);
+        assert!((r - 0.9486832980505138).abs() < 1e-12, "{r}");
+        assert!(non_increasing(&[3.0, 2.0, 2.0, 1.0]));
+        assert!(!non_increasing(&[3.0, 2.0, 2.5]));
+    }
+
+    #[test]
+    fn means_medians_and_deviations_of_small_samples() {
+        assert_eq!(mean(&[]), None);
+        assert_eq!(mean(&[1.0, 2.0, 6.0]), Some(3.0));
+        assert!(mean_or_nan(&[]).is_nan());
+        assert!(mean_f32(&[]).is_nan());
+        assert_eq!(mean_f32(&[1.0, 2.0]), 1.5);
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(vec![4.0, 1.0, 2.0, 3.0]), 2.5);
+        assert!(median(Vec::new()).is_nan());
+        assert!((sd_population(&[1.0, 3.0]) - 1.0).abs() < 1e-12);
+        let (m, sd, n) = mean_sd(&[1.0, f32::NAN, 3.0]);
+        assert_eq!((m, n), (2.0, 2));
+        assert!((sd - 2f64.sqrt()).abs() < 1e-12);
+    }
 }

@@ -13,6 +13,7 @@ use crate::novelty::config::{Method, NoveltyConfig};
 use crate::novelty::distraction::Distraction;
 use crate::novelty::sdr::{self, SdrReport};
 use crate::plot::{self, HeatMap, Series};
+use crate::stats::{self, mean};
 
 /// One Fig. 3 curve: mean test KL (over seeds) per retention ratio.
 #[derive(Debug, Clone, Serialize)]
@@ -92,10 +93,6 @@ fn csv_err(path: &Path) -> impl Fn(csv::Error) -> TrainError + '_ {
     }
 }
 
-fn mean(v: &[f64]) -> Option<f64> {
-    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
-}
-
 /// The Fig. 4 heat map of `method` under `d`: rows `p_t`, columns `p_d`, each
 /// cell the mean over seeds and targets; `None` where no result exists.
 pub fn heat_map(
@@ -148,8 +145,8 @@ fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) -> V
             }
             Fig3Curve {
                 target,
-                spearman: sdr::spearman(&mean_kl, &p_t),
-                non_increasing: sdr::non_increasing(&mean_kl),
+                spearman: stats::spearman(&mean_kl, &p_t),
+                non_increasing: stats::non_increasing(&mean_kl),
                 p_t,
                 mean_kl,
             }
@@ -214,7 +211,7 @@ pub fn write_all(
                 format!("{:.2}", u.p_t),
                 format!("{:.2}", u.p_d),
                 u.seed.to_string(),
-                s.method.name().to_string(),
+                s.method.label().to_string(),
                 format!("{:.6}", s.mean),
                 format!("{:.6}", s.std),
                 r.train_images.to_string(),
@@ -271,7 +268,7 @@ pub fn write_all(
                     if let Some(v) = v {
                         w.write_record([
                             d.name().to_string(),
-                            m.name().to_string(),
+                            m.label().to_string(),
                             format!("{:.2}", cfg.p_t[i]),
                             format!("{:.2}", cfg.p_d[j]),
                             format!("{v:.6}"),
@@ -289,7 +286,7 @@ pub fn write_all(
             });
             if let Some(values) = full {
                 panels.push(HeatMap {
-                    title: m.name().into(),
+                    title: m.label().into(),
                     rows: labels(&cfg.p_t),
                     cols: labels(&cfg.p_d),
                     values,
@@ -331,7 +328,7 @@ pub fn write_all(
         let s = e.sdr;
         w.write_record([
             cfg.dataset.clone(),
-            e.method.name().to_string(),
+            e.method.label().to_string(),
             e.distraction.name().to_string(),
             fmt_opt(s.map(|s| s.signal), 6),
             fmt_opt(s.map(|s| s.distraction), 6),
@@ -375,7 +372,7 @@ pub fn table1_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
     }
     t.push('\n');
     for &m in &cfg.methods {
-        let _ = write!(t, "| {} |", m.name());
+        let _ = write!(t, "| {} |", m.label());
         for &d in &cfg.distractions {
             let e = s
                 .table1

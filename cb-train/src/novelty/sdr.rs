@@ -1,4 +1,4 @@
-//! The Signal-to-Distraction Ratio of a novelty heat map, and rank statistics.
+//! The Signal-to-Distraction Ratio of a novelty heat map.
 //!
 //! The paper's SDR formula is in its unpublished supplement. This project uses
 //! the following, scale-free definition. With `N[i][j]` the mean novelty of the
@@ -20,6 +20,8 @@
 
 use serde::Serialize;
 
+use crate::stats::{mean_or_nan, sd_population, spearman};
+
 /// SDR of one heat map.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SdrReport {
@@ -37,15 +39,6 @@ pub struct SdrReport {
     pub mean: f64,
 }
 
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len() as f64
-}
-
-fn std_pop(v: &[f64]) -> f64 {
-    let m = mean(v);
-    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / v.len() as f64).sqrt()
-}
-
 /// SDR of `grid` (rows = `p_t`, ascending as given in `p_t`; columns = `p_d`).
 /// `None` if the grid is empty, ragged, has fewer than two rows or columns, or
 /// holds a non-finite value.
@@ -60,9 +53,9 @@ pub fn sdr(grid: &[Vec<f64>], p_t: &[f64]) -> Option<SdrReport> {
     {
         return None;
     }
-    let row_means: Vec<f64> = grid.iter().map(|r| mean(r)).collect();
-    let signal = std_pop(&row_means);
-    let distraction = mean(&grid.iter().map(|r| std_pop(r)).collect::<Vec<_>>());
+    let row_means: Vec<f64> = grid.iter().map(|r| mean_or_nan(r)).collect();
+    let signal = sd_population(&row_means);
+    let distraction = mean_or_nan(&grid.iter().map(|r| sd_population(r)).collect::<Vec<_>>());
     Some(SdrReport {
         signal,
         distraction,
@@ -72,55 +65,8 @@ pub fn sdr(grid: &[Vec<f64>], p_t: &[f64]) -> Option<SdrReport> {
             signal / distraction
         },
         row_spearman: spearman(&row_means, p_t),
-        mean: mean(&row_means),
+        mean: mean_or_nan(&row_means),
     })
-}
-
-/// Ranks with ties given their average rank (1-based).
-fn ranks(v: &[f64]) -> Vec<f64> {
-    let mut idx: Vec<usize> = (0..v.len()).collect();
-    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
-    let mut r = vec![0.0; v.len()];
-    let mut i = 0;
-    while i < idx.len() {
-        let mut j = i;
-        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
-            j += 1;
-        }
-        let avg = (i + j) as f64 / 2.0 + 1.0;
-        for &k in &idx[i..=j] {
-            r[k] = avg;
-        }
-        i = j + 1;
-    }
-    r
-}
-
-/// Pearson correlation; NaN if either side is constant or lengths differ.
-pub fn pearson(x: &[f64], y: &[f64]) -> f64 {
-    if x.len() != y.len() || x.is_empty() {
-        return f64::NAN;
-    }
-    let (mx, my) = (mean(x), mean(y));
-    let mut sxy = 0.0;
-    let mut sxx = 0.0;
-    let mut syy = 0.0;
-    for (a, b) in x.iter().zip(y) {
-        sxy += (a - mx) * (b - my);
-        sxx += (a - mx).powi(2);
-        syy += (b - my).powi(2);
-    }
-    sxy / (sxx * syy).sqrt()
-}
-
-/// Spearman rank correlation (Pearson on average ranks, so ties are handled).
-pub fn spearman(x: &[f64], y: &[f64]) -> f64 {
-    pearson(&ranks(x), &ranks(y))
-}
-
-/// Whether `v` never increases from one element to the next.
-pub fn non_increasing(v: &[f64]) -> bool {
-    v.windows(2).all(|w| w[1] <= w[0])
 }
 
 #[cfg(test)]
@@ -176,17 +122,5 @@ mod tests {
         assert!(sdr(&[vec![1.0, 2.0], vec![1.0]], &[0.1, 0.2]).is_none());
         assert!(sdr(&[vec![1.0, f64::NAN], vec![1.0, 2.0]], &[0.1, 0.2]).is_none());
         assert!(sdr(&[vec![1.0, 2.0], vec![1.0, 2.0]], &[0.1]).is_none());
-    }
-
-    #[test]
-    fn spearman_handles_ties_and_monotone_maps() {
-        assert!((spearman(&[1.0, 2.0, 3.0], &[10.0, 100.0, 1000.0]) - 1.0).abs() < 1e-12);
-        assert!((spearman(&[3.0, 2.0, 1.0], &[0.0, 5.0, 6.0]) + 1.0).abs() < 1e-12);
-        // x = [1, 2, 2, 3] ranks [1, 2.5, 2.5, 4]; y ranks [1, 2, 3, 4]:
-        // Pearson of those = 0.9486832980505138.
-        let r = spearman(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 3.0, 4.0]);
-        assert!((r - 0.9486832980505138).abs() < 1e-12, "{r}");
-        assert!(non_increasing(&[3.0, 2.0, 2.0, 1.0]));
-        assert!(!non_increasing(&[3.0, 2.0, 2.5]));
     }
 }

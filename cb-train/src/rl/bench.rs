@@ -10,6 +10,7 @@ use crate::error::TrainError;
 use crate::rl::config::RlConfig;
 use crate::rl::exploration::Method;
 use crate::rl::ppo::{self, RunSpec};
+use crate::stats::median;
 
 /// One method's measured speed.
 #[derive(Debug, Clone, Serialize)]
@@ -29,16 +30,6 @@ pub struct Speed {
     /// in the exploration model)`: the same ratio measured inside each
     /// update, immune to noise between runs (median over rounds).
     pub overhead_within: f64,
-}
-
-/// Median of `v` (NaN when empty).
-pub fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
-    }
 }
 
 /// `update time / (update time - time in the exploration model)` of one
@@ -81,7 +72,7 @@ pub fn bench(
                 method: m,
                 onset: Onset::LOCATION,
                 seed: 0,
-                out: scratch.join(m.name()),
+                out: scratch.join(m.key()),
                 progress: false,
             };
             let (_, rows) = ppo::run(&cfg, &spec)?;
@@ -107,7 +98,7 @@ pub fn bench(
         .map(|((m, r), w)| {
             let sps = median(r.clone());
             Speed {
-                method: m.name().into(),
+                method: m.key().into(),
                 updates,
                 steps_per_sec: sps,
                 rounds: r,

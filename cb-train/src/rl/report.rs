@@ -47,7 +47,7 @@ fn within_overhead(rows: &[MetricRow], steps_per_update: f64) -> f32 {
         .map(|r| bench::within_overhead(steps_per_update, r.steps_per_sec, r.bonus_seconds))
         .filter(|v| v.is_finite())
         .collect();
-    bench::median(v) as f32
+    crate::stats::median(v) as f32
 }
 
 /// Mean over the last tenth of `rows` of `f` (finite values only).
@@ -147,7 +147,7 @@ pub fn write_all(
                 );
                 csv.write_record([
                     onset.name().to_string(),
-                    method.name().to_string(),
+                    method.key().to_string(),
                     seed.to_string(),
                     s.env_steps.to_string(),
                     format!("{:.1}", s.seconds),
@@ -162,7 +162,7 @@ pub fn write_all(
             }
             md.push_str(&format!(
                 "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-                method.name(),
+                method.key(),
                 ret.len(),
                 pm(mean_sd(&ret), 1),
                 pm(mean_sd(&cov), 3),
@@ -188,7 +188,7 @@ pub fn write_all(
                     band.push((x, lo, hi));
                 }
                 series.push(Series {
-                    label: format!("{} ({} seeds)", method.name(), curves.len()),
+                    label: format!("{} ({} seeds)", method.key(), curves.len()),
                     points: mean_pts,
                     band,
                 });
