@@ -17,11 +17,9 @@ pub fn sibling(dir: &Path, suffix: &str) -> Result<PathBuf, TrainError> {
     let name = dir
         .file_name()
         .filter(|n| *n != "." && *n != "..")
-        .ok_or_else(|| {
-            TrainError::Config(format!(
-                "{} cannot be an output folder: name a folder (e.g. out/demo)",
-                dir.display()
-            ))
+        .ok_or_else(|| TrainError::OutputFolder {
+            path: dir.to_path_buf(),
+            reason: "cannot be an output folder: name a folder (e.g. out/demo)".into(),
         })?;
     let mut n = name.to_owned();
     n.push(".");

@@ -58,13 +58,13 @@ pub fn vib_loss(
     beta: f64,
 ) -> Result<VibLoss, TrainError> {
     let features = net.features(x);
-    let (mu, pre) = net.posterior(features).ok_or(TrainError::Config(
+    let (mu, pre) = net.posterior(features).ok_or(TrainError::Architecture(
         "the VIB loss needs a compressor head".into(),
     ))?;
     let sigma = activation::softplus(pre.clone(), 1.0);
     let z = mu.clone() + sigma * eps;
     let kl = kl_per_sample(mu, pre).mean();
-    let decoder = net.decoder.as_ref().ok_or(TrainError::Config(
+    let decoder = net.decoder.as_ref().ok_or(TrainError::Architecture(
         "the VIB loss needs a decoder q(y|z)".into(),
     ))?;
     let out = decoder.forward(z);

@@ -226,7 +226,7 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     crate::json_file::write_json(&stage.join("result.json"), &result)?;
     crate::atomic_dir::commit(&stage, &cfg.out)?;
     if result.rare_kl <= result.common_kl {
-        return Err(TrainError::Config(format!(
+        return Err(TrainError::CheckFailed(format!(
             "the rare class {} scored {:.3} nats, not above the common class {} ({:.3})",
             cfg.rare, result.rare_kl, cfg.common, result.common_kl
         )));

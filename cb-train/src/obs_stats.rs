@@ -1,6 +1,7 @@
 //! Running per-pixel observation statistics, the state the exported
 //! observation normaliser is frozen from.
 
+use cb_core::normalise::chan_merge;
 use serde::{Deserialize, Serialize};
 
 /// Smallest standard deviation exported: a pixel that never varied in training
@@ -8,8 +9,9 @@ use serde::{Deserialize, Serialize};
 /// dividing by zero.
 pub const STD_FLOOR: f64 = 1e-3;
 
-/// Per-pixel running mean and variance (Chan et al.'s batch merge, as OpenAI's
-/// `RunningMeanStd` used by RND and CB), over observations of `len` elements.
+/// Per-pixel running mean and variance (Chan et al.'s batch merge,
+/// [`chan_merge`], as OpenAI's `RunningMeanStd` used by RND and CB), over
+/// observations of `len` elements.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ObsStats {
     /// Per-pixel mean.
@@ -62,13 +64,12 @@ impl ObsStats {
             }
         }
         bvar.iter_mut().for_each(|v| *v /= n);
-        let total = self.count + n;
+        let mut total = self.count;
         for i in 0..len {
-            let delta = bmean[i] - self.mean[i];
-            let m2 =
-                self.var[i] * self.count + bvar[i] * n + delta * delta * self.count * n / total;
-            self.mean[i] += delta * n / total;
-            self.var[i] = m2 / total;
+            (self.mean[i], self.var[i], total) = chan_merge(
+                (self.mean[i], self.var[i], self.count),
+                (bmean[i], bvar[i], n),
+            );
         }
         self.count = total;
     }

@@ -4,7 +4,6 @@
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use cb_core::blob::Architecture;
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
 use rand::{SeedableRng, rngs::StdRng};
 use rand_distr::{Distribution, StandardNormal};
@@ -14,36 +13,37 @@ use crate::loss::{Target, vib_loss};
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
 
-/// Settings of one training run.
-#[derive(Debug, Clone, PartialEq)]
+/// Settings of one training run, as a burn [`Config`]: `TrainConfig::new()`
+/// gives the defaults, `with_epochs(..)` and the other builders change one
+/// setting, and it reads and writes JSON (`save`, `load`) and prints as JSON.
+#[derive(Config, Debug, PartialEq)]
 pub struct TrainConfig {
     /// Passes over the training set.
+    #[config(default = 3)]
     pub epochs: usize,
     /// Images per optimiser step.
+    #[config(default = 128)]
     pub batch_size: usize,
     /// Adam learning rate.
+    #[config(default = 1e-3)]
     pub lr: f64,
     /// KL weight (0 trains CB-noKL).
+    #[config(default = "crate::loss::DEFAULT_BETA")]
     pub beta: f64,
     /// Seed of initialisation order, shuffling and the reparameterisation noise.
+    #[config(default = 0)]
     pub seed: u64,
     /// Observation clip range.
+    #[config(default = 5.0)]
     pub clip: f32,
     /// Show a progress bar.
+    #[config(default = true)]
     pub progress: bool,
 }
 
 impl Default for TrainConfig {
     fn default() -> Self {
-        Self {
-            epochs: 3,
-            batch_size: 128,
-            lr: 1e-3,
-            beta: crate::loss::DEFAULT_BETA,
-            seed: 0,
-            clip: 5.0,
-            progress: true,
-        }
+        Self::new()
     }
 }
 
@@ -135,7 +135,7 @@ pub fn train_classifier_from(
         * usize::from(arch.input.height)
         * usize::from(arch.input.width);
     if len == 0 || images.len() != labels.len() * len || labels.is_empty() {
-        return Err(TrainError::Config(format!(
+        return Err(TrainError::InputShape(format!(
             "{} pixels for {} labels of {len} pixels each",
             images.len(),
             labels.len()
@@ -148,21 +148,22 @@ pub fn train_classifier_from(
             "batch size, epochs and lr must be positive, beta >= 0".into(),
         ));
     }
-    let latent = arch.heads.latent.ok_or(TrainError::Config(
+    let latent = arch.heads.latent.ok_or(TrainError::Architecture(
         "the architecture has no compressor head".into(),
     ))?;
     let device = training_device();
     if let Some(&bad) = labels.iter().find(|&&l| usize::from(l) >= classes) {
-        return Err(TrainError::Config(format!(
-            "label {bad} is not one of the {classes} classes"
-        )));
+        return Err(TrainError::Label {
+            label: bad,
+            classes,
+        });
     }
     let n = labels.len();
     let steps_per_epoch = n.div_ceil(cfg.batch_size);
     let (mut net, mut optim, stats, mut step, epochs_before) = match resume {
         Some(r) => {
             if r.net.arch != *arch || r.stats.len() != len {
-                return Err(TrainError::Config(
+                return Err(TrainError::Resume(
                     "the checkpoint is for another architecture".into(),
                 ));
             }
@@ -170,7 +171,7 @@ pub fn train_classifier_from(
             if r.step.checked_add(more).is_none()
                 || r.epochs.checked_add(cfg.epochs as u64).is_none()
             {
-                return Err(TrainError::Config(format!(
+                return Err(TrainError::Resume(format!(
                     "the checkpoint's step {} (epoch {}) leaves no room for {more} more steps",
                     r.step, r.epochs
                 )));
@@ -186,17 +187,12 @@ pub fn train_classifier_from(
     };
     let normalised = stats.normalise(images, cfg.clip);
     let mut rng = StdRng::seed_from_u64(cfg.seed);
-    let bar = if cfg.progress {
-        let b = ProgressBar::new((steps_per_epoch * cfg.epochs) as u64);
-        b.set_style(
-            ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} steps {msg} ({eta})")
-                .map_err(|_| TrainError::Internal("progress template"))?,
-        );
-        b.set_prefix("train");
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(
+        cfg.progress,
+        (steps_per_epoch * cfg.epochs) as u64,
+        "train",
+        "steps",
+    )?;
     let mut log = Vec::new();
     let mut order: Vec<usize> = (0..n).collect();
     let [c, h, w] = [arch.input.channels, arch.input.height, arch.input.width].map(usize::from);
@@ -251,6 +247,24 @@ pub fn train_classifier_from(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_settings_are_a_burn_config_with_the_documented_defaults() {
+        let d = TrainConfig::default();
+        assert_eq!(
+            (d.epochs, d.batch_size, d.seed, d.progress),
+            (3, 128, 0, true)
+        );
+        assert_eq!(
+            (d.lr, d.beta, d.clip),
+            (1e-3, crate::loss::DEFAULT_BETA, 5.0)
+        );
+        let c = TrainConfig::new().with_epochs(7).with_beta(0.0);
+        assert_eq!((c.epochs, c.beta, c.batch_size), (7, 0.0, 128));
+        // Display is the JSON burn's `Config::load` reads back.
+        let back: TrainConfig = serde_json::from_str(&c.to_string()).unwrap();
+        assert_eq!(back, c);
+    }
     use cb_core::blob::{Activation, Heads, InputShape, Layer};
 
     /// 1x6x6 images: class 0 dark, class 1 bright, each with pixel jitter.

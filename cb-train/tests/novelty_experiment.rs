@@ -82,8 +82,12 @@ fn the_experiment_runs_resumes_and_reports() {
         assert!(out.path().join(f).is_file(), "{f} missing");
     }
     let report = std::fs::read_to_string(out.path().join("report.md")).unwrap();
-    for m in Method::ALL {
-        assert!(report.contains(m.name()), "{} not in the report", m.name());
+    for m in Method::STATIC {
+        assert!(
+            report.contains(m.label()),
+            "{} not in the report",
+            m.label()
+        );
     }
     let cell = std::fs::read_to_string(
         out.path()

@@ -126,7 +126,7 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
     let b = batch(&r, &norm, &next_norm, side);
     let all: Vec<usize> = (0..b.len()).collect();
     for method in Method::ALL {
-        let mut m = method.build(&cfg, 1).unwrap();
+        let mut m = cb_train::rl::exploration::build(method, &cfg, 1).unwrap();
         assert_eq!(m.method(), method);
         let first = m.rewards(&b).unwrap();
         assert_eq!(first.len(), 16, "{method:?}");
@@ -486,7 +486,7 @@ fn a_normalised_cb_target_makes_training_blind_to_the_return_scale() {
         let mut cfg = tiny();
         cfg.bonus.normalise_target = normalise;
         let b = batch(ro, &norm, &next_norm, side);
-        let mut m = Method::Cb.build(&cfg, 1).unwrap();
+        let mut m = cb_train::rl::exploration::build(Method::Cb, &cfg, 1).unwrap();
         (0..5)
             .map(|_| {
                 m.rewards(&b).unwrap();

@@ -28,9 +28,11 @@ impl std::str::FromStr for Source {
         match s {
             "mnist" => Ok(Self::Mnist),
             "fashion-mnist" | "fashion" => Ok(Self::FashionMnist),
-            other => Err(TrainError::Config(format!(
-                "unknown data set {other:?} (mnist, fashion-mnist)"
-            ))),
+            other => Err(TrainError::UnknownName {
+                kind: "data set",
+                name: other.to_string(),
+                expected: "mnist, fashion-mnist".into(),
+            }),
         }
     }
 }

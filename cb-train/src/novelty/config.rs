@@ -10,49 +10,7 @@ use crate::novelty::distraction::Distraction;
 use crate::novelty::simhash::SimHashConfig;
 use crate::train::TrainConfig;
 
-/// A novelty measure under test.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Method {
-    /// Curiosity-Bottleneck: KL of the posterior from the prior.
-    Cb,
-    /// The CB network trained without the KL term; bonus = summed sigma.
-    CbNoKl,
-    /// Random Network Distillation: predictor error.
-    Rnd,
-    /// SimHash counts on BASS features.
-    SimHash,
-}
-
-impl Method {
-    /// All four, in the paper's table order.
-    pub const ALL: [Method; 4] = [Self::Cb, Self::CbNoKl, Self::Rnd, Self::SimHash];
-
-    /// Display name, as in the paper.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Cb => "CB",
-            Self::CbNoKl => "CB-noKL",
-            Self::Rnd => "RND",
-            Self::SimHash => "SimHash",
-        }
-    }
-}
-
-impl std::str::FromStr for Method {
-    type Err = TrainError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.to_ascii_lowercase().as_str() {
-            "cb" => Ok(Self::Cb),
-            "cb-nokl" => Ok(Self::CbNoKl),
-            "rnd" => Ok(Self::Rnd),
-            "simhash" => Ok(Self::SimHash),
-            other => Err(TrainError::Config(format!(
-                "unknown method {other:?} (cb, cb-nokl, rnd, simhash)"
-            ))),
-        }
-    }
-}
+pub use crate::method::Method;
 
 /// Settings of one experiment. Everything here decides the results, so a
 /// folder's `config.json` must match for its finished cells to be reused.
@@ -105,7 +63,7 @@ impl NoveltyConfig {
             p_d: odd,
             seeds: vec![0],
             distractions: Distraction::ALL.to_vec(),
-            methods: Method::ALL.to_vec(),
+            methods: Method::STATIC.to_vec(),
             per_class: 500,
             epochs: 10,
             batch_size: 64,
@@ -151,6 +109,13 @@ impl NoveltyConfig {
             .any(|&t| t > 9)
         {
             return Err(TrainError::Config("target classes must be 0-9".into()));
+        }
+        if let Some(m) = self.methods.iter().find(|m| !Method::STATIC.contains(m)) {
+            return Err(TrainError::Config(format!(
+                "{} is not a static novelty measure (the static experiment has {})",
+                m.key(),
+                Method::STATIC.map(Method::key).join(", ")
+            )));
         }
         if self.seeds.is_empty() || self.epochs == 0 || self.batch_size == 0 {
             return Err(TrainError::Config(

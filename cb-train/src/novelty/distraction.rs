@@ -62,9 +62,11 @@ impl std::str::FromStr for Distraction {
             "box" | "random-box" => Ok(Self::RandomBox),
             "object" => Ok(Self::Object),
             "noise" | "pixel-noise" => Ok(Self::PixelNoise),
-            other => Err(TrainError::Config(format!(
-                "unknown distraction {other:?} (box, object, noise)"
-            ))),
+            other => Err(TrainError::UnknownName {
+                kind: "distraction",
+                name: other.to_string(),
+                expected: "box, object, noise".into(),
+            }),
         }
     }
 }
@@ -91,7 +93,7 @@ impl Geometry {
 
     fn check(self, image: &[f32]) -> Result<(), TrainError> {
         if image.len() != self.len() || self.height < OBJECT_SIZE || self.width < OBJECT_SIZE {
-            return Err(TrainError::Config(format!(
+            return Err(TrainError::InputShape(format!(
                 "distraction on a {}-pixel image of geometry {}x{} (at least {OBJECT_SIZE}x{OBJECT_SIZE})",
                 image.len(),
                 self.height,
@@ -192,7 +194,7 @@ impl<'a> DonorPool<'a> {
     /// A pool over `images` (`labels.len()` images of geometry `g`).
     pub fn new(images: &'a [f32], labels: &[u8], g: Geometry) -> Result<Self, TrainError> {
         if images.len() != labels.len() * g.len() {
-            return Err(TrainError::Config(
+            return Err(TrainError::InputShape(
                 "donor pool: images and labels differ in count".into(),
             ));
         }
@@ -222,7 +224,7 @@ impl<'a> DonorPool<'a> {
             .map(|(_, v)| v.len())
             .sum();
         if others == 0 {
-            return Err(TrainError::Config(format!(
+            return Err(TrainError::MissingData(format!(
                 "no donor image of a class other than {not}"
             )));
         }

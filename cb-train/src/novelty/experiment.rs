@@ -14,7 +14,6 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use cb_core::blob::Preprocess;
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
@@ -127,7 +126,7 @@ fn test_set(data: &Prepared, unit: &Unit) -> Result<Vec<f32>, TrainError> {
         }
     }
     if out.is_empty() {
-        return Err(TrainError::Config(format!(
+        return Err(TrainError::MissingData(format!(
             "no test images of class {}",
             unit.target
         )));
@@ -210,6 +209,10 @@ fn score(
                 })
                 .collect()
         }
+        Method::Dynamics | Method::None => Err(TrainError::Config(format!(
+            "{} is not a static novelty measure",
+            method.label()
+        ))),
         Method::SimHash => {
             let mut h = SimHash::new(cfg.simhash, 28, 28, unit.seed ^ 0x51A4)?;
             for x in images.chunks_exact(len) {
@@ -239,11 +242,10 @@ pub fn run_unit(
         let t = Instant::now();
         let bonuses = score(cfg, m, unit, (&images, &labels), &test)?;
         if bonuses.iter().any(|b| !b.is_finite()) {
-            return Err(TrainError::Config(format!(
-                "{} gave a non-finite bonus in {}",
-                m.name(),
-                unit.key()
-            )));
+            return Err(TrainError::NonFinite {
+                what: "bonus",
+                at: format!("{} in {}", m.label(), unit.key()),
+            });
         }
         let (mean, std) = mean_std(&bonuses);
         scores.push(MethodScore {
@@ -294,10 +296,10 @@ pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<report::Summary, Tr
             reason: e.to_string(),
         })?;
         if old != *cfg {
-            return Err(TrainError::Config(format!(
-                "{} holds a run with other settings; choose another --out",
-                opts.out.display()
-            )));
+            return Err(TrainError::OutputFolder {
+                path: opts.out.clone(),
+                reason: "holds a run with other settings; choose another --out".into(),
+            });
         }
     } else {
         write_json(&config_path, cfg)?;
@@ -309,20 +311,8 @@ pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<report::Summary, Tr
         .copied()
         .collect();
     let t0 = Instant::now();
-    let bar = if opts.progress {
-        let b = ProgressBar::new(pending.len() as u64);
-        b.set_style(
-            ProgressStyle::with_template(
-                "{prefix} [{bar:30}] {pos}/{len} cells {msg} ({elapsed}, eta {eta})",
-            )
-            .map_err(|_| TrainError::Internal("progress template"))?,
-        );
-        b.set_prefix(cfg.dataset.clone());
-        b.set_message(format!("{} already done", units.len() - pending.len()));
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(opts.progress, pending.len() as u64, &cfg.dataset, "cells")?;
+    bar.set_message(format!("{} already done", units.len() - pending.len()));
     crate::workers::for_each(pending.len(), opts.jobs, |i| {
         let unit = &pending[i];
         let r = run_unit(cfg, &data, unit)?;

@@ -2,35 +2,23 @@
 //! predictor learns to match the output of a fixed, randomly initialised
 //! target network; the bonus is the predictor's mean squared error.
 //!
-//! Both networks are [`CbNet`]s with the compressor's trunk and a linear head
-//! of [`RND_OUTPUTS`] outputs in the value slot, so they export as ordinary
-//! cb-core blobs and the bonus is computed by cb-core like CB's.
+//! The networks are [`crate::rnd`]'s pair with the compressor's trunk and
+//! [`RND_OUTPUTS`] features; they export as ordinary cb-core blobs and the
+//! bonus is computed by cb-core like CB's.
 
-use burn::optim::{AdamConfig, GradientsParams};
 use burn::prelude::*;
-use cb_core::blob::{Architecture, Heads};
+use cb_core::blob::Architecture;
 use rand::seq::SliceRandom;
 use rand::{SeedableRng, rngs::StdRng};
 
 use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
+use crate::rnd::{RndPair, feature_architecture};
 use crate::train::{TrainConfig, training_device};
 
 /// Outputs of the target and predictor networks.
 pub const RND_OUTPUTS: u16 = 32;
-
-/// `trunk` with its heads replaced by one linear head of `RND_OUTPUTS`.
-pub fn rnd_architecture(trunk: &Architecture) -> Architecture {
-    Architecture {
-        heads: Heads {
-            latent: None,
-            policy_actions: None,
-            value_outputs: Some(RND_OUTPUTS),
-        },
-        ..trunk.clone()
-    }
-}
 
 /// A trained predictor with its fixed target.
 pub struct RndTrained {
@@ -44,18 +32,9 @@ pub struct RndTrained {
     pub log: Vec<f32>,
 }
 
-/// The output of the linear head in the value slot (RND's outputs).
-pub(crate) fn head(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
-    let f = net.features(x);
-    net.value
-        .as_ref()
-        .map(|v| v.forward(f))
-        .ok_or(TrainError::Internal("RND network without an output head"))
-}
-
 /// The target network's outputs for every (normalised) image, row-major.
 fn target_outputs(
-    target: &CbNet,
+    pair: &RndPair,
     normalised: &[f32],
     [c, h, w]: [usize; 3],
 ) -> Result<Vec<f32>, TrainError> {
@@ -67,7 +46,7 @@ fn target_outputs(
             TensorData::new(chunk.to_vec(), [chunk.len() / len, c, h, w]),
             &device,
         );
-        let y = crate::export::values(head(target, x)?)?;
+        let y = crate::export::values(pair.goals(x)?)?;
         out.extend_from_slice(&y);
     }
     Ok(out)
@@ -80,11 +59,11 @@ pub fn train_rnd(
     images: &[f32],
     cfg: &TrainConfig,
 ) -> Result<RndTrained, TrainError> {
-    let arch = rnd_architecture(trunk);
+    let arch = feature_architecture(trunk, RND_OUTPUTS);
     let [c, h, w] = [arch.input.channels, arch.input.height, arch.input.width].map(usize::from);
     let len = c * h * w;
     if len == 0 || images.is_empty() || !images.len().is_multiple_of(len) {
-        return Err(TrainError::Config(format!(
+        return Err(TrainError::InputShape(format!(
             "{} pixels are not whole images of {len}",
             images.len()
         )));
@@ -95,15 +74,13 @@ pub fn train_rnd(
         ));
     }
     let device = training_device();
-    let mut predictor = CbNet::new_seeded(&arch, None, &device, cfg.seed ^ 0x52AD)?;
-    let target = CbNet::new_seeded(&arch, None, &device, cfg.seed ^ 0x7A46)?.valid();
-    let mut optim = AdamConfig::new().init();
+    let mut pair = RndPair::new(&arch, cfg.seed)?;
     let mut stats = ObsStats::new(len);
     stats.update(images);
     let normalised = stats.normalise(images, cfg.clip);
     let n = images.len() / len;
     // The target is fixed: its outputs are computed once, without a graph.
-    let goals = target_outputs(&target, &normalised, [c, h, w])?;
+    let goals = target_outputs(&pair, &normalised, [c, h, w])?;
     let outputs = usize::from(RND_OUTPUTS);
     let mut rng = StdRng::seed_from_u64(cfg.seed);
     let mut order: Vec<usize> = (0..n).collect();
@@ -119,18 +96,12 @@ pub fn train_rnd(
             }
             let xt = Tensor::<4>::from_data(TensorData::new(x, [batch.len(), c, h, w]), &device);
             let goal = Tensor::<2>::from_data(TensorData::new(y, [batch.len(), outputs]), &device);
-            let loss = (head(&predictor, xt)? - goal)
-                .powi_scalar(2)
-                .mean_dim(1)
-                .mean();
-            log.push(crate::train::scalar(loss.clone()));
-            let grads = GradientsParams::from_grads(loss.backward(), &predictor);
-            predictor = optim.step(cfg.lr, predictor, grads);
+            log.push(pair.train_step(xt, goal, cfg.lr)?);
         }
     }
     Ok(RndTrained {
-        predictor: predictor.valid(),
-        target,
+        predictor: pair.predictor.valid(),
+        target: pair.target,
         stats,
         log,
     })

@@ -98,7 +98,7 @@ impl SimHash {
     /// BASS features of `image`.
     pub fn bass(&self, image: &[f32]) -> Result<Vec<f32>, TrainError> {
         if image.len() != self.height * self.width {
-            return Err(TrainError::Config(format!(
+            return Err(TrainError::InputShape(format!(
                 "SimHash on a {}-pixel image, expected {}",
                 image.len(),
                 self.height * self.width

@@ -155,12 +155,12 @@ impl NetConfig {
     /// The trunk on a `side x side` single-channel frame with `heads`.
     pub fn architecture(&self, side: usize, heads: Heads) -> Result<Architecture, TrainError> {
         let side = u16::try_from(side)
-            .map_err(|_| TrainError::Config(format!("frame side {side} is too large")))?;
+            .map_err(|_| TrainError::Architecture(format!("frame side {side} is too large")))?;
         let mut layers = heapless::Vec::new();
         let mut push = |l: Layer| {
             layers
                 .push(l)
-                .map_err(|_| TrainError::Config("too many layers for cb-core".into()))
+                .map_err(|_| TrainError::Architecture("too many layers for cb-core".into()))
         };
         for &c in &self.convs {
             push(Layer::Conv2d {
@@ -209,9 +209,13 @@ impl RlConfig {
     pub fn from_toml_file(path: &Path) -> Result<Self, TrainError> {
         let text = std::fs::read_to_string(path).map_err(|e| TrainError::io(path, e))?;
         Self::from_toml(&text).map_err(|e| match e {
-            TrainError::Config(reason) => TrainError::Data {
+            TrainError::Config(reason) => TrainError::SettingsFile {
                 path: path.into(),
                 reason,
+            },
+            TrainError::TomlRead(e) => TrainError::SettingsFile {
+                path: path.into(),
+                reason: e.to_string(),
             },
             other => other,
         })
@@ -219,14 +223,14 @@ impl RlConfig {
 
     /// Parse TOML text and validate it.
     pub fn from_toml(text: &str) -> Result<Self, TrainError> {
-        let cfg: Self = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
+        let cfg: Self = toml::from_str(text)?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// This configuration as TOML (what a run records next to its results).
     pub fn to_toml(&self) -> Result<String, TrainError> {
-        toml::to_string_pretty(self).map_err(|e| TrainError::Config(e.to_string()))
+        Ok(toml::to_string_pretty(self)?)
     }
 
     /// Check ranges.

@@ -6,7 +6,6 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Instant;
 
-use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use treasure_hunt::Onset;
 
@@ -57,18 +56,19 @@ pub fn run(
             reason: e.to_string(),
         })?;
         if old.rl != exp.rl {
-            return Err(TrainError::Config(format!(
-                "{} holds runs with other settings; choose another --out",
-                out.display()
-            )));
+            return Err(TrainError::OutputFolder {
+                path: out.to_path_buf(),
+                reason: "holds runs with other settings; choose another --out".into(),
+            });
         }
         if old.format != exp.format {
-            return Err(TrainError::Config(format!(
-                "{} holds runs of an older cb-train (format {}, now {}) that would not match new ones; choose another --out",
-                out.display(),
-                old.format,
-                exp.format
-            )));
+            return Err(TrainError::OutputFolder {
+                path: out.to_path_buf(),
+                reason: format!(
+                    "holds runs of an older cb-train (format {}, now {}) that would not match new ones; choose another --out",
+                    old.format, exp.format
+                ),
+            });
         }
     }
     write_json(&config_path, exp)?;
@@ -78,19 +78,8 @@ pub fn run(
         .filter(|(o, m, s)| read_summary(&run_dir(out, *o, *m, *s)).is_none())
         .copied()
         .collect();
-    let bar = if progress {
-        let b = ProgressBar::new(pending.len() as u64);
-        b.set_style(
-            ProgressStyle::with_template(
-                "treasure-hunt [{bar:30}] {pos}/{len} runs {msg} ({elapsed}, eta {eta})",
-            )
-            .map_err(|_| TrainError::Internal("progress template"))?,
-        );
-        b.set_message(format!("{} already done", runs.len() - pending.len()));
-        b
-    } else {
-        ProgressBar::hidden()
-    };
+    let bar = crate::progress::bar(progress, pending.len() as u64, "treasure-hunt", "runs")?;
+    bar.set_message(format!("{} already done", runs.len() - pending.len()));
     let t0 = Instant::now();
     crate::workers::for_each(pending.len(), jobs, |i| {
         let (onset, method, seed) = pending[i];
@@ -102,8 +91,10 @@ pub fn run(
             out: run_dir(out, onset, method, seed),
             progress: progress && jobs == 1,
         };
-        let (summary, _) =
-            ppo::run(&exp.rl, &spec).map_err(|e| TrainError::Config(format!("run {name}: {e}")))?;
+        let (summary, _) = ppo::run(&exp.rl, &spec).map_err(|e| TrainError::Run {
+            name: name.clone(),
+            source: Box::new(e),
+        })?;
         bar.set_message(format!(
             "last {name}: return {:.1}, {:.0} steps/s",
             summary.final_return, summary.steps_per_sec
@@ -163,10 +154,10 @@ fn report_finished(
 pub fn report_only(exp: &ExperimentConfig, out: &Path) -> Result<Outcome, TrainError> {
     exp.validate()?;
     if !out.join("runs").is_dir() {
-        return Err(TrainError::Config(format!(
-            "{} holds no runs to report",
-            out.display()
-        )));
+        return Err(TrainError::OutputFolder {
+            path: out.to_path_buf(),
+            reason: "holds no runs to report".into(),
+        });
     }
     let (summaries, table) = report_finished(exp, out)?;
     Ok(Outcome {

@@ -5,7 +5,6 @@
 
 pub mod bench;
 pub mod config;
-pub mod env;
 pub mod experiment;
 pub mod experiment_config;
 pub mod exploration;

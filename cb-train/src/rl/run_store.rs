@@ -10,7 +10,7 @@ use crate::rl::ppo::RunSummary;
 
 /// Folder name of one run.
 pub fn run_name(onset: Onset, method: Method, seed: u64) -> String {
-    format!("{}-{}-s{seed}", onset.name(), method.name())
+    format!("{}-{}-s{seed}", onset.name(), method.key())
 }
 
 /// A finished run's summary, if its folder has one.

@@ -76,7 +76,7 @@ pub fn losses(
     let logp_all = activation::log_softmax(o.logits, 1);
     let logp = logp_all.clone().gather(1, acts).reshape([b]);
     let ratio = (logp - vec1(&mb.logp_old)).exp();
-    let ratios = crate::rl::exploration::values(ratio.clone())?;
+    let ratios = crate::export::values(ratio.clone())?;
     let policy = (ratio.clone() * a.clone())
         .min_pair(ratio.clamp(1.0 - p.clip, 1.0 + p.clip) * a)
         .mean()

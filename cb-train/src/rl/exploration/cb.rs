@@ -13,9 +13,10 @@ use cb_core::blob::Heads;
 use rand::{SeedableRng, rngs::StdRng};
 use rand_distr::{Distribution, StandardNormal};
 
-use super::{Batch, Exploration, Method, map_chunks, values, write_blob};
+use super::interface::{Batch, Exploration, map_chunks, values, write_blob};
 use crate::error::TrainError;
 use crate::loss::{Target, kl_per_sample, vib_loss};
+use crate::method::Method;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;

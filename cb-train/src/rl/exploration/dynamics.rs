@@ -10,12 +10,13 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use burn::tensor::activation;
 
-use super::rnd::{feature_heads, head};
-use super::{Batch, Exploration, Method, map_chunks, values, write_blob};
+use super::interface::{Batch, Exploration, map_chunks, values, write_blob};
 use crate::error::TrainError;
+use crate::method::Method;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;
+use crate::rnd::{feature_heads, head};
 use crate::train::{scalar, training_device};
 
 /// Actions the forward model is conditioned on (one-hot).

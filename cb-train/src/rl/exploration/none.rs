@@ -2,8 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{Batch, Exploration, Method};
+use super::interface::{Batch, Exploration};
 use crate::error::TrainError;
+use crate::method::Method;
 use crate::obs_stats::ObsStats;
 
 /// The zero bonus.

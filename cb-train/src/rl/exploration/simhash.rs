@@ -4,8 +4,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{Batch, Exploration, Method};
+use super::interface::{Batch, Exploration};
 use crate::error::TrainError;
+use crate::method::Method;
 use crate::novelty::simhash::SimHash;
 use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;

@@ -1,0 +1,119 @@
+//! The novelty measures and exploration bonuses under test, one name table
+//! for both experiments: the key used in files, folders, settings and flags
+//! (serde and clap both spell it in kebab case: `cb`, `cb-no-kl`, `rnd`,
+//! `dynamics`, `sim-hash`, `none`) and the paper's label for tables.
+
+use serde::{Deserialize, Serialize};
+
+/// A novelty measure or exploration bonus.
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Hash,
+    PartialOrd,
+    Ord,
+    Serialize,
+    Deserialize,
+    clap::ValueEnum,
+)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Curiosity-Bottleneck: bonus = KL of the compressor's posterior from
+    /// the prior, the compressor trained to predict the target (the label in
+    /// the static experiment, the extrinsic return in PPO).
+    Cb,
+    /// CB trained without the KL term; bonus = summed posterior sigma.
+    CbNoKl,
+    /// Random Network Distillation: the predictor's error.
+    Rnd,
+    /// Forward-model error in a random feature space (PPO only).
+    Dynamics,
+    /// SimHash counts of BASS features.
+    SimHash,
+    /// No bonus: PPO alone (PPO only).
+    None,
+}
+
+impl Method {
+    /// The six of the paper's Fig. 5 (Treasure Hunt), in table order.
+    pub const ALL: [Method; 6] = [
+        Method::Cb,
+        Method::CbNoKl,
+        Method::Rnd,
+        Method::Dynamics,
+        Method::SimHash,
+        Method::None,
+    ];
+
+    /// The four of the static experiment (Fig. 4, Table 1), in table order.
+    pub const STATIC: [Method; 4] = [Method::Cb, Method::CbNoKl, Method::Rnd, Method::SimHash];
+
+    /// The key in files, folders, settings and flags (serde's spelling).
+    pub fn key(self) -> &'static str {
+        match self {
+            Method::Cb => "cb",
+            Method::CbNoKl => "cb-no-kl",
+            Method::Rnd => "rnd",
+            Method::Dynamics => "dynamics",
+            Method::SimHash => "sim-hash",
+            Method::None => "none",
+        }
+    }
+
+    /// The paper's name, for tables and plots.
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::Cb => "CB",
+            Method::CbNoKl => "CB-noKL",
+            Method::Rnd => "RND",
+            Method::Dynamics => "Dynamics",
+            Method::SimHash => "SimHash",
+            Method::None => "PPO alone",
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.key())
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = crate::TrainError;
+
+    /// Parse a [`Method::key`] (as serde and clap spell it).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.key() == s)
+            .ok_or_else(|| crate::TrainError::UnknownName {
+                kind: "method",
+                name: s.to_string(),
+                expected: Method::ALL.map(Method::key).join(", "),
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn serde_clap_and_the_key_spell_every_method_alike() {
+        use clap::ValueEnum;
+        for m in Method::ALL {
+            let json = serde_json::to_string(&m).unwrap();
+            assert_eq!(json, format!("\"{}\"", m.key()));
+            assert_eq!(serde_json::from_str::<Method>(&json).unwrap(), m);
+            let clap_name = m.to_possible_value().unwrap();
+            assert_eq!(clap_name.get_name(), m.key());
+            assert_eq!(m.key().parse::<Method>().unwrap(), m);
+        }
+        assert!("simhash".parse::<Method>().is_err());
+        assert!("cb-nokl".parse::<Method>().is_err());
+    }
+}

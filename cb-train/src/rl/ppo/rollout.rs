@@ -1,0 +1,137 @@
+//! Collecting experience: the random-agent warm-up of the observation
+//! statistics, and one rollout of `T` steps on every world with the current
+//! policy.
+
+use burn::prelude::*;
+use cb_onboard::policy::sample_action;
+use rand::{Rng, rngs::StdRng};
+use treasure_hunt::{Action, StepInfo, VecWorld, WorldConfig};
+
+use super::metrics::Episode;
+use crate::error::TrainError;
+use crate::export::values;
+use crate::model::CbNet;
+use crate::obs_stats::ObsStats;
+use crate::rl::policy::forward;
+
+/// Observation statistics of `steps` random-agent steps on `n` fresh worlds
+/// (seeded apart from the training worlds), as the exploration models
+/// normalise their inputs by. The actions come from `rng`.
+pub fn warm_up_stats(
+    world: WorldConfig,
+    n: usize,
+    seed: u64,
+    steps: usize,
+    rng: &mut StdRng,
+) -> Result<ObsStats, TrainError> {
+    let len = world.obs_len();
+    let mut stats = ObsStats::new(len);
+    let mut warm = VecWorld::new(world, n, seed.wrapping_mul(7_919) ^ 0xA5, 1)?;
+    let mut frames = vec![0.0; n * len];
+    let mut info = vec![StepInfo::default(); n];
+    for _ in 0..steps {
+        let actions: Vec<usize> = (0..n).map(|_| rng.random_range(0..Action::COUNT)).collect();
+        warm.step(&actions, &mut frames, &mut info)?;
+        stats.update(&frames);
+    }
+    Ok(stats)
+}
+
+/// One rollout: `T` steps of every world, time-major (index `t * n + e`).
+pub struct Rollout {
+    /// Frames `x_0 .. x_T` of every world, time-major: the rollout's `x_t`
+    /// are the first `T * n`, its `x_{t+1}` the last `T * n` (a world's frame
+    /// after an episode end is the next episode's first, in both roles).
+    pub frames: Vec<f32>,
+    /// Actions taken.
+    pub actions: Vec<usize>,
+    /// Their log-probabilities under the rollout policy.
+    pub logp_old: Vec<f32>,
+    /// Extrinsic value estimates of `x_t`.
+    pub v_ext: Vec<f32>,
+    /// Intrinsic value estimates of `x_t`.
+    pub v_int: Vec<f32>,
+    /// Extrinsic rewards.
+    pub r_ext: Vec<f32>,
+    /// Whether the step ended an episode.
+    pub dones: Vec<bool>,
+    /// Whether `x_{t+1}` was distracted.
+    pub distracted: Vec<bool>,
+    /// The episodes that ended in this rollout.
+    pub ended: Vec<Episode>,
+    /// Extrinsic values of the frames after the rollout (the bootstrap).
+    pub last_ext: Vec<f32>,
+    /// Intrinsic values of the frames after the rollout.
+    pub last_int: Vec<f32>,
+}
+
+/// Run `net` (the inference copy of the policy, on `device`) for `t_len`
+/// steps of `envs` from the current frames `obs`, which are left holding the
+/// frames after the rollout. Actions are sampled with `rng`.
+pub fn collect(
+    net: &CbNet,
+    envs: &mut VecWorld,
+    obs: &mut Vec<f32>,
+    t_len: usize,
+    rng: &mut StdRng,
+    device: &Device,
+) -> Result<Rollout, TrainError> {
+    let n = envs.len();
+    let len = envs.obs_len();
+    let side = envs.worlds().first().map_or(0, |w| w.config().image_side());
+    let batch = n * t_len;
+    let policy_input = |obs: &[f32]| {
+        Tensor::<4>::from_data(TensorData::new(obs.to_vec(), [n, 1, side, side]), device)
+    };
+    let mut frames = Vec::with_capacity((batch + n) * len);
+    frames.extend_from_slice(obs);
+    let (mut actions, mut logp_old) = (Vec::with_capacity(batch), Vec::with_capacity(batch));
+    let (mut v_ext, mut v_int) = (Vec::with_capacity(batch), Vec::with_capacity(batch));
+    let (mut r_ext, mut dones, mut distracted) = (
+        Vec::with_capacity(batch),
+        Vec::with_capacity(batch),
+        Vec::with_capacity(batch),
+    );
+    let mut ended = Vec::new();
+    let mut next = vec![0.0; n * len];
+    let mut info = vec![StepInfo::default(); n];
+    for _ in 0..t_len {
+        let o = forward(net, policy_input(obs))?;
+        let logits = values(o.logits)?;
+        let vals = values(o.values)?;
+        let mut step_actions = Vec::with_capacity(n);
+        for e in 0..n {
+            let (a, lp) = sample_action(&logits[e * Action::COUNT..(e + 1) * Action::COUNT], rng);
+            step_actions.push(a);
+            logp_old.push(lp);
+            v_ext.push(vals[e * 2]);
+            v_int.push(vals[e * 2 + 1]);
+        }
+        envs.step(&step_actions, &mut next, &mut info)?;
+        for s in &info {
+            r_ext.push(s.reward);
+            dones.push(s.done);
+            distracted.push(s.distracted);
+            if let Some(ep) = s.episode {
+                ended.push([ep.ret, ep.coverage, ep.distracted_share]);
+            }
+        }
+        actions.extend_from_slice(&step_actions);
+        frames.extend_from_slice(&next);
+        std::mem::swap(obs, &mut next);
+    }
+    let last = values(forward(net, policy_input(obs))?.values)?;
+    Ok(Rollout {
+        frames,
+        actions,
+        logp_old,
+        v_ext,
+        v_int,
+        r_ext,
+        dones,
+        distracted,
+        ended,
+        last_ext: last.iter().step_by(2).copied().collect(),
+        last_int: last.iter().skip(1).step_by(2).copied().collect(),
+    })
+}

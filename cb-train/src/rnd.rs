@@ -1,0 +1,107 @@
+//! Random Network Distillation (Burda et al. 2019), the building block both
+//! experiments use: a predictor trained to match the outputs of a fixed,
+//! randomly initialised target network; the bonus is the mean squared
+//! difference of their outputs.
+//!
+//! Both networks are [`CbNet`]s with the experiment's trunk and one linear
+//! head of features in the value slot ([`feature_heads`]), so they export as
+//! ordinary cb-core blobs. The static experiment trains an [`RndPair`] on a
+//! data set ([`crate::novelty::rnd`]); PPO trains one on its rollouts
+//! ([`crate::rl::exploration`]). The same seed gives the same pair in both.
+
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use cb_core::blob::{Architecture, Heads};
+
+use crate::error::TrainError;
+use crate::model::CbNet;
+use crate::train::{scalar, training_device};
+
+/// Seed salt of the predictor's initial weights.
+const PREDICTOR_SALT: u64 = 0x52AD;
+/// Seed salt of the target's weights.
+const TARGET_SALT: u64 = 0x7A46;
+
+/// Heads of a feature network: `outputs` linear outputs in the value slot.
+pub fn feature_heads(outputs: u16) -> Heads {
+    Heads {
+        latent: None,
+        policy_actions: None,
+        value_outputs: Some(outputs),
+    }
+}
+
+/// `trunk` with its heads replaced by [`feature_heads`]`(outputs)`.
+pub fn feature_architecture(trunk: &Architecture, outputs: u16) -> Architecture {
+    Architecture {
+        heads: feature_heads(outputs),
+        ..trunk.clone()
+    }
+}
+
+/// The features of a feature network: the output of its linear head.
+pub fn head(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+    let f = net.features(x);
+    net.value
+        .as_ref()
+        .map(|v| v.forward(f))
+        .ok_or(TrainError::Internal(
+            "feature network without an output head",
+        ))
+}
+
+/// Mean over features of the squared difference, per sample: `[b, 1]`.
+fn squared_error(prediction: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
+    (prediction - goal).powi_scalar(2).mean_dim(1)
+}
+
+/// A predictor (on the training device, with its Adam state) and its fixed
+/// target (on the inference device).
+pub struct RndPair {
+    /// The predictor, trained.
+    pub predictor: CbNet,
+    /// The target, fixed.
+    pub target: CbNet,
+    optim: ModuleOptimizer,
+}
+
+impl RndPair {
+    /// Fresh networks of `arch` (which carries the feature head, see
+    /// [`feature_architecture`]), seeded by `seed`.
+    pub fn new(arch: &Architecture, seed: u64) -> Result<Self, TrainError> {
+        let device = training_device();
+        Ok(Self {
+            predictor: CbNet::new_seeded(arch, None, &device, seed ^ PREDICTOR_SALT)?,
+            target: CbNet::new_seeded(arch, None, &device, seed ^ TARGET_SALT)?.valid(),
+            optim: AdamConfig::new().init(),
+        })
+    }
+
+    /// The target's features of `x` (on the inference device), to train on.
+    pub fn goals(&self, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+        head(&self.target, x)
+    }
+
+    /// The bonus of `x` (inference device): the predictor's squared error
+    /// per sample, `[b, 1]`.
+    pub fn errors(&self, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+        let prediction = head(&self.predictor.valid(), x.clone())?;
+        Ok(squared_error(prediction, self.goals(x)?))
+    }
+
+    /// One Adam step of the predictor towards `goal` on `x` (both on the
+    /// training device) with learning rate `lr`; returns the mean loss
+    /// before the step.
+    pub fn train_step(
+        &mut self,
+        x: Tensor<4>,
+        goal: Tensor<2>,
+        lr: f64,
+    ) -> Result<f32, TrainError> {
+        let loss = squared_error(head(&self.predictor, x)?, goal).mean();
+        let value = scalar(loss.clone());
+        let grads = GradientsParams::from_grads(loss.backward(), &self.predictor);
+        self.predictor = self.optim.step(lr, self.predictor.clone(), grads);
+        Ok(value)
+    }
+}
