@@ -7,4 +7,4 @@ mod running;
 
 pub use observation::ObservationNormaliser;
 pub use reward::RewardNormaliser;
-pub use running::RunningMeanStd;
+pub use running::{RunningMeanStd, chan_merge};

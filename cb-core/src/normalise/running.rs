@@ -13,6 +13,18 @@ pub struct RunningMeanStd {
     count: f64,
 }
 
+/// Chan et al.'s parallel merge of two sets of moments, each `(mean,
+/// population variance, count)`: the moments of their union. The one copy of
+/// the formula, used by [`RunningMeanStd`] and by the trainer's per-pixel
+/// observation statistics (so the trainer and the core merge identically).
+pub fn chan_merge(a: (f64, f64, f64), b: (f64, f64, f64)) -> (f64, f64, f64) {
+    let ((mean, var, count), (b_mean, b_var, b_count)) = (a, b);
+    let total = count + b_count;
+    let delta = b_mean - mean;
+    let m2 = var * count + b_var * b_count + delta * delta * count * b_count / total;
+    (mean + delta * b_count / total, m2 / total, total)
+}
+
 impl Default for RunningMeanStd {
     fn default() -> Self {
         Self::new()
@@ -52,14 +64,11 @@ impl RunningMeanStd {
 
     /// Merge precomputed batch moments (mean, population variance, count).
     pub fn merge(&mut self, batch_mean: f64, batch_var: f64, batch_count: f64) {
-        let total = self.count + batch_count;
-        let delta = batch_mean - self.mean;
-        let m2 = self.var * self.count
-            + batch_var * batch_count
-            + delta * delta * self.count * batch_count / total;
-        self.mean += delta * batch_count / total;
-        self.var = m2 / total;
-        self.count = total;
+        let (mean, var, count) = chan_merge(
+            (self.mean, self.var, self.count),
+            (batch_mean, batch_var, batch_count),
+        );
+        *self = Self { mean, var, count };
     }
 
     /// Current mean.
