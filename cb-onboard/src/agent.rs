@@ -7,8 +7,9 @@ use rand::SeedableRng;
 use rand::rngs::StdRng;
 
 use crate::error::{AgentError, Role};
-use crate::net::{Net, Precision};
+use crate::net::Net;
 use crate::policy::{self, ActionMode};
+use crate::precision::Precision;
 use crate::trigger::Trigger;
 
 /// Most actions a policy may have (the logits of an int8 policy are

@@ -63,9 +63,9 @@ pub enum AgentError {
         /// Which network.
         role: Role,
         /// Precision asked for.
-        expected: crate::Precision,
+        expected: crate::precision::Precision,
         /// The blob's precision.
-        found: crate::Precision,
+        found: crate::precision::Precision,
     },
     /// A scratch buffer is shorter than [`crate::Agent::scratch_f32`] or
     /// [`crate::Agent::scratch_i8`].

@@ -33,6 +33,7 @@ pub mod link;
 mod net;
 mod platform;
 pub mod policy;
+mod precision;
 pub mod scenario;
 mod trigger;
 
@@ -40,8 +41,9 @@ pub use agent::{Agent, AgentConfig, Score};
 pub use closed_loop::{Buffers, LoopTotals, StepTiming, run_closed_loop};
 pub use error::{AgentError, Role};
 pub use link::{ByteSink, Link, LinkConfig, LinkStats, Message};
-pub use net::{Net, Precision};
+pub use net::Net;
 pub use platform::{Clock, Feedback, FrameSource};
 pub use policy::ActionMode;
+pub use precision::Precision;
 pub use scenario::Scenario;
 pub use trigger::Trigger;

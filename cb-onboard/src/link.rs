@@ -20,8 +20,8 @@ use postcard::ser_flavors::{Cobs, Slice};
 use serde::{Deserialize, Serialize};
 
 use crate::error::AgentError;
-use crate::net::Precision;
 pub use crate::platform::ByteSink;
+use crate::precision::Precision;
 
 /// The CRC of every frame: CRC-32/ISO-HDLC (zlib's).
 pub const CRC: crc::Crc<u32> = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);

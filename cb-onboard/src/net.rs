@@ -5,25 +5,7 @@ use cb_core::blob::{self, Precision as BlobPrecision};
 use cb_core::quant::QuantModel;
 
 use crate::error::{AgentError, Role};
-
-/// Arithmetic of a network.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Precision {
-    /// f32 weights and arithmetic; the bonus in f32.
-    F32,
-    /// int8 weights and activations (TensorFlow-Lite-Micro arithmetic); the
-    /// bonus in Q16.16 fixed point, with no float after the input.
-    Int8,
-}
-
-impl core::fmt::Display for Precision {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(match self {
-            Precision::F32 => "f32",
-            Precision::Int8 => "int8",
-        })
-    }
-}
+use crate::precision::Precision;
 
 /// A validated cb-core model borrowed from blob bytes, f32 or int8.
 // No allocator to box the larger variant into: the agent holds two of these

@@ -6,7 +6,8 @@ use treasure_hunt::{Action, Onset, WorldConfig};
 use crate::agent::{Agent, AgentConfig};
 use crate::error::{AgentError, Role};
 use crate::link::LinkConfig;
-use crate::net::{Net, Precision};
+use crate::net::Net;
+use crate::precision::Precision;
 
 /// Salt between the world's seed and the agent's sampling seed, so the two
 /// generators never share a stream.
