@@ -225,6 +225,20 @@ pub enum Error {
         /// Elements given.
         found: usize,
     },
+    /// A slice inside a kernel or a forward pass has the wrong length (an
+    /// index past its end, a weight or bias of the wrong size).
+    ///
+    /// This signals a bug in cb-core's load-time planning, not bad input:
+    /// every size the forward pass uses is checked once, when the blob is
+    /// validated, so no blob or observation can make a loaded model return it.
+    /// A direct caller of [`crate::kernels`] gets it for arguments whose
+    /// lengths disagree with each other. (Real arithmetic overflow of sizes is
+    /// [`Error::SizeOverflow`]; a too-small caller scratch buffer is
+    /// [`Error::ScratchTooSmall`].)
+    KernelLength {
+        /// Which slice, in words (e.g. `"int8 conv2d weight"`).
+        what: &'static str,
+    },
     /// The model has no compressor head, so it has no posterior or bonus.
     NoCompressorHead,
     /// The forward pass overflowed f32 (a NaN or infinity came out).
@@ -312,6 +326,10 @@ impl fmt::Display for Error {
             Error::ScratchTooSmall { needed, found } => {
                 write!(f, "scratch holds {found} f32, forward pass needs {needed}")
             }
+            Error::KernelLength { what } => write!(
+                f,
+                "internal error: {what} has the wrong length (a bug in cb-core's planning, not bad input)"
+            ),
             Error::NoCompressorHead => f.write_str("model has no compressor head"),
             Error::NonFiniteOutput => f.write_str("forward pass produced a NaN or infinity"),
             Error::LengthMismatch { expected, found } => {

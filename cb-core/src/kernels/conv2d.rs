@@ -113,9 +113,8 @@ fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) ->
     let [kh, kw] = shape.kernel;
     let [sh, sw] = shape.stride;
     let [ph, pw] = shape.padding;
-    let input = input.get(..input_len).ok_or(Error::ScratchTooSmall {
-        needed: input_len,
-        found: input.len(),
+    let input = input.get(..input_len).ok_or(Error::KernelLength {
+        what: "conv2d input",
     })?;
     for (q, panel) in packed.chunks_exact_mut(k.max(1)).enumerate() {
         // Per lane: top-left input coordinate of its receptive field, and
@@ -142,13 +141,17 @@ fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) ->
         for channel in input.chunks_exact(plane) {
             for ky in 0..kh as isize {
                 let Some(taps) = rows.next() else {
-                    return Err(Error::SizeOverflow);
+                    return Err(Error::KernelLength {
+                        what: "conv2d packed patch",
+                    });
                 };
                 for j in 0..NR {
                     let iy = y0[j] + ky;
                     if inside[j] {
                         let start = (iy * w + x0[j]) as usize;
-                        let src = channel.get(start..start + kw).ok_or(Error::SizeOverflow)?;
+                        let src = channel.get(start..start + kw).ok_or(Error::KernelLength {
+                            what: "conv2d input row",
+                        })?;
                         for (row, &v) in taps.iter_mut().zip(src) {
                             row[j] = v;
                         }

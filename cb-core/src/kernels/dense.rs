@@ -12,9 +12,8 @@ pub fn forward(x: &[f32], weight: F32Le<'_>, bias: F32Le<'_>, out: &mut [f32]) -
     let n_out = out.len();
     let needed = x.len().checked_mul(n_out).ok_or(Error::SizeOverflow)?;
     if weight.len() != needed || bias.len() != n_out {
-        return Err(Error::ScratchTooSmall {
-            needed,
-            found: weight.len(),
+        return Err(Error::KernelLength {
+            what: "dense weight or bias",
         });
     }
     if n_out == 0 {
@@ -77,6 +76,11 @@ mod tests {
     fn wrong_weight_size_is_an_error_not_a_panic() {
         let w = le(&[1.0; 6]);
         let mut out = [0.0; 4];
-        assert!(forward(&[1.0, 2.0], F32Le::new(&w), F32Le::new(&w[..16]), &mut out).is_err());
+        assert_eq!(
+            forward(&[1.0, 2.0], F32Le::new(&w), F32Le::new(&w[..16]), &mut out),
+            Err(Error::KernelLength {
+                what: "dense weight or bias"
+            })
+        );
     }
 }

@@ -14,6 +14,9 @@ pub const NR: usize = 16;
 /// Rows of `A` processed together.
 const MR: usize = 4;
 
+/// A weight or output row the checked lengths promise is missing.
+const GEMM_ROWS: Error = Error::KernelLength { what: "gemm rows" };
+
 /// Number of packed panel rows (`[f32; NR]`) needed for a `k x n` matrix.
 pub fn packed_rows(k: usize, n: usize) -> Option<usize> {
     n.div_ceil(NR).checked_mul(k)
@@ -35,10 +38,20 @@ pub fn gemm_bias(
     let a_len = m.checked_mul(k).ok_or(Error::SizeOverflow)?;
     let out_len = m.checked_mul(n).ok_or(Error::SizeOverflow)?;
     let b_rows = packed_rows(k, n).ok_or(Error::SizeOverflow)?;
-    if a.len() != a_len || bias.len() != m || packed.len() < b_rows || out.len() < out_len {
+    if a.len() != a_len || bias.len() != m {
+        return Err(Error::KernelLength {
+            what: "gemm weight or bias",
+        });
+    }
+    if packed.len() < b_rows {
         return Err(Error::ScratchTooSmall {
-            needed: out_len,
-            found: out.len(),
+            needed: b_rows,
+            found: packed.len(),
+        });
+    }
+    if out.len() < out_len {
+        return Err(Error::KernelLength {
+            what: "gemm output",
         });
     }
     if n == 0 || k == 0 {
@@ -56,17 +69,17 @@ pub fn gemm_bias(
         if remaining >= MR {
             let mut block: [(&[[u8; 4]], f32); MR] = [(&[], 0.0); MR];
             for slot in block.iter_mut() {
-                *slot = rows.next().ok_or(Error::SizeOverflow)?;
+                *slot = rows.next().ok_or(GEMM_ROWS)?;
             }
             let mut outs: [&mut [f32]; MR] = Default::default();
             for o in outs.iter_mut() {
-                *o = out_rows.next().ok_or(Error::SizeOverflow)?;
+                *o = out_rows.next().ok_or(GEMM_ROWS)?;
             }
             tile4(block, packed, k, n, outs);
             r += MR;
         } else {
-            let (row, b) = rows.next().ok_or(Error::SizeOverflow)?;
-            let o = out_rows.next().ok_or(Error::SizeOverflow)?;
+            let (row, b) = rows.next().ok_or(GEMM_ROWS)?;
+            let o = out_rows.next().ok_or(GEMM_ROWS)?;
             tile1(row, b, packed, k, o);
             r += 1;
         }

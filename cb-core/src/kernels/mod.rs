@@ -3,8 +3,11 @@
 //! ([`crate::blob::F32Le`]) and caller-owned buffers; none allocates.
 //!
 //! Shape checks happen once, at load time; the kernels still never index out of
-//! bounds: a buffer that is too short makes them return
-//! [`crate::Error::ScratchTooSmall`] instead.
+//! bounds. A caller's scratch buffer (`col`) that is too short makes them
+//! return [`crate::Error::ScratchTooSmall`]; any other slice whose length
+//! disagrees with the shape or the other arguments (input, output, weight,
+//! bias) is [`crate::Error::KernelLength`], which inside a loaded model means a
+//! bug in cb-core's planning.
 
 pub mod activation;
 pub mod conv2d;

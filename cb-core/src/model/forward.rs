@@ -142,6 +142,11 @@ pub struct Outputs<'s> {
     pub values: Option<&'s [f32]>,
 }
 
+/// An activation buffer shorter than the plan says: a planning bug.
+const ACTIVATION: Error = Error::KernelLength {
+    what: "f32 activation buffer",
+};
+
 fn split(buf: &mut [f32], at: usize) -> Result<(&mut [f32], &mut [f32])> {
     let found = buf.len();
     buf.split_at_mut_checked(at)
@@ -199,7 +204,7 @@ impl Model<'_> {
 
         obs.normalise_into(&self.normaliser(), cur)?;
         let mut len = plan.input_len;
-        trace(Stage::Input, cur.get(..len).ok_or(Error::SizeOverflow)?);
+        trace(Stage::Input, cur.get(..len).ok_or(ACTIVATION)?);
         for (index, step) in plan.steps.iter().enumerate() {
             match *step {
                 Step::Conv {
@@ -211,8 +216,8 @@ impl Model<'_> {
                         .positions()
                         .and_then(|p| p.checked_mul(shape.out_c))
                         .ok_or(Error::SizeOverflow)?;
-                    let input = cur.get(..len).ok_or(Error::SizeOverflow)?;
-                    let out = next.get_mut(..out_len).ok_or(Error::SizeOverflow)?;
+                    let input = cur.get(..len).ok_or(ACTIVATION)?;
+                    let out = next.get_mut(..out_len).ok_or(ACTIVATION)?;
                     conv2d::forward(shape, input, weight, bias, col, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = out_len;
@@ -223,23 +228,20 @@ impl Model<'_> {
                     weight,
                     bias,
                 } => {
-                    let input = cur.get(..inputs).ok_or(Error::SizeOverflow)?;
-                    let out = next.get_mut(..outputs).ok_or(Error::SizeOverflow)?;
+                    let input = cur.get(..inputs).ok_or(ACTIVATION)?;
+                    let out = next.get_mut(..outputs).ok_or(ACTIVATION)?;
                     dense::forward(input, weight, bias, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = outputs;
                 }
                 Step::Activation { act, len: n } => {
-                    activation::apply(act, cur.get_mut(..n).ok_or(Error::SizeOverflow)?);
+                    activation::apply(act, cur.get_mut(..n).ok_or(ACTIVATION)?);
                 }
                 Step::Flatten => {}
             }
-            trace(
-                Stage::Layer(index),
-                cur.get(..len).ok_or(Error::SizeOverflow)?,
-            );
+            trace(Stage::Layer(index), cur.get(..len).ok_or(ACTIVATION)?);
         }
-        let features = cur.get(..plan.features).ok_or(Error::SizeOverflow)?;
+        let features = cur.get(..plan.features).ok_or(ACTIVATION)?;
 
         let posterior = match plan.compressor {
             Some((mu_head, sigma_head)) => {

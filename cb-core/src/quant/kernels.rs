@@ -8,8 +8,12 @@ use crate::kernels::conv2d::Conv2dShape;
 
 fn requant(acc: i32, lin: &QLinear<'_>, channel: usize) -> Result<i8> {
     let r = Requant {
-        multiplier: lin.multiplier.get(channel).ok_or(Error::SizeOverflow)?,
-        shift: lin.shift.get(channel).ok_or(Error::SizeOverflow)?,
+        multiplier: lin.multiplier.get(channel).ok_or(Error::KernelLength {
+            what: "int8 requantisation multiplier",
+        })?,
+        shift: lin.shift.get(channel).ok_or(Error::KernelLength {
+            what: "int8 requantisation shift",
+        })?,
     };
     let v = multiply_by_quantized_multiplier(acc, r).saturating_add(lin.out_zp);
     Ok(v.clamp(-128, 127) as i8)
@@ -35,7 +39,9 @@ pub(crate) fn conv2d(
     let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
     let [kh, kw] = s.kernel;
     let k = s.in_c * kh * kw;
-    let col = col.get_mut(..k).ok_or(Error::SizeOverflow)?;
+    let col = col.get_mut(..k).ok_or(Error::KernelLength {
+        what: "int8 conv2d patch buffer",
+    })?;
     let pad = lin.in_zp.clamp(-128, 127) as i8;
     let plane = oh * ow;
     for oy in 0..oh {
@@ -49,10 +55,14 @@ pub(crate) fn conv2d(
                         let v = match (iy, ix) {
                             (Some(y), Some(x)) if y < s.in_h && x < s.in_w => *input
                                 .get((c * s.in_h + y) * s.in_w + x)
-                                .ok_or(Error::SizeOverflow)?,
+                                .ok_or(Error::KernelLength {
+                                    what: "int8 conv2d input",
+                                })?,
                             _ => pad,
                         };
-                        *slot.next().ok_or(Error::SizeOverflow)? = v;
+                        *slot.next().ok_or(Error::KernelLength {
+                            what: "int8 conv2d patch buffer",
+                        })? = v;
                     }
                 }
             }
@@ -60,11 +70,17 @@ pub(crate) fn conv2d(
                 let w = lin
                     .weight
                     .get(oc * k..(oc + 1) * k)
-                    .ok_or(Error::SizeOverflow)?;
-                let b = lin.bias.get(oc).ok_or(Error::SizeOverflow)?;
+                    .ok_or(Error::KernelLength {
+                        what: "int8 conv2d weight",
+                    })?;
+                let b = lin.bias.get(oc).ok_or(Error::KernelLength {
+                    what: "int8 conv2d bias",
+                })?;
                 let acc = b.wrapping_add(dot(w, col, lin.in_zp));
                 *out.get_mut(oc * plane + oy * ow + ox)
-                    .ok_or(Error::SizeOverflow)? = requant(acc, lin, oc)?;
+                    .ok_or(Error::KernelLength {
+                        what: "int8 conv2d output",
+                    })? = requant(acc, lin, oc)?;
             }
         }
     }
@@ -79,7 +95,9 @@ pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [
         let n = BLOCK.min(outputs - o0);
         let mut acc = [0i32; BLOCK];
         for (j, a) in acc.iter_mut().take(n).enumerate() {
-            *a = lin.bias.get(o0 + j).ok_or(Error::SizeOverflow)?;
+            *a = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
+                what: "int8 dense bias",
+            })?;
         }
         for (i, &x) in input.iter().enumerate() {
             let xv = i32::from(x) - lin.in_zp;
@@ -87,13 +105,17 @@ pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [
             let row = lin
                 .weight
                 .get(start..start + n)
-                .ok_or(Error::SizeOverflow)?;
+                .ok_or(Error::KernelLength {
+                    what: "int8 dense weight",
+                })?;
             for (a, &w) in acc.iter_mut().zip(row) {
                 *a = a.wrapping_add(xv * i32::from(w as i8));
             }
         }
         for (j, &a) in acc.iter().take(n).enumerate() {
-            *out.get_mut(o0 + j).ok_or(Error::SizeOverflow)? = requant(a, lin, o0 + j)?;
+            *out.get_mut(o0 + j).ok_or(Error::KernelLength {
+                what: "int8 dense output",
+            })? = requant(a, lin, o0 + j)?;
         }
         o0 += n;
     }

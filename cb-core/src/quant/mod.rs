@@ -78,6 +78,11 @@ struct Layout {
     total: usize,
 }
 
+/// An activation buffer shorter than the plan says: a planning bug.
+const ACTIVATION: Error = Error::KernelLength {
+    what: "int8 activation buffer",
+};
+
 fn split(buf: &mut [i8], at: usize) -> Result<(&mut [i8], &mut [i8])> {
     let found = buf.len();
     buf.split_at_mut_checked(at)
@@ -211,7 +216,7 @@ impl<'a> QuantModel<'a> {
         }
         scratch
             .get_mut(..input.len())
-            .ok_or(Error::SizeOverflow)?
+            .ok_or(ACTIVATION)?
             .copy_from_slice(input);
         self.run(scratch, layout)
     }
@@ -230,8 +235,8 @@ impl<'a> QuantModel<'a> {
                 QStep::Conv { shape, lin } => {
                     let [oh, ow] = shape.out_hw().ok_or(Error::SizeOverflow)?;
                     let out_len = shape.out_c * oh * ow;
-                    let input = cur.get(..len).ok_or(Error::SizeOverflow)?;
-                    let out = next.get_mut(..out_len).ok_or(Error::SizeOverflow)?;
+                    let input = cur.get(..len).ok_or(ACTIVATION)?;
+                    let out = next.get_mut(..out_len).ok_or(ACTIVATION)?;
                     kernels::conv2d(shape, lin, input, col, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = out_len;
@@ -241,14 +246,14 @@ impl<'a> QuantModel<'a> {
                     outputs,
                     lin,
                 } => {
-                    let input = cur.get(..*inputs).ok_or(Error::SizeOverflow)?;
-                    let out = next.get_mut(..*outputs).ok_or(Error::SizeOverflow)?;
+                    let input = cur.get(..*inputs).ok_or(ACTIVATION)?;
+                    let out = next.get_mut(..*outputs).ok_or(ACTIVATION)?;
                     kernels::dense(lin, input, *outputs, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = *outputs;
                 }
                 QStep::Relu { len: n, zp } => {
-                    kernels::relu(cur.get_mut(..*n).ok_or(Error::SizeOverflow)?, *zp);
+                    kernels::relu(cur.get_mut(..*n).ok_or(ACTIVATION)?, *zp);
                 }
                 QStep::Leaky {
                     len: n,
@@ -257,7 +262,7 @@ impl<'a> QuantModel<'a> {
                     identity,
                     alpha,
                 } => kernels::leaky_relu(
-                    cur.get_mut(..*n).ok_or(Error::SizeOverflow)?,
+                    cur.get_mut(..*n).ok_or(ACTIVATION)?,
                     *in_zp,
                     *out_zp,
                     *identity,
@@ -266,7 +271,7 @@ impl<'a> QuantModel<'a> {
                 QStep::Nothing => {}
             }
         }
-        let features = cur.get(..self.plan.features).ok_or(Error::SizeOverflow)?;
+        let features = cur.get(..self.plan.features).ok_or(ACTIVATION)?;
         let head = |h: Option<QHead<'_>>, buf: &'s mut [i8]| -> Result<Option<QTensor<'s>>> {
             match h {
                 Some(h) => {
