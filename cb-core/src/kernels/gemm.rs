@@ -201,4 +201,35 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn a_wrong_weight_is_a_kernel_length_error_and_short_panels_short_scratch() {
+        let a = [0u8; 4 * 6];
+        let bias = [0u8; 4 * 2];
+        let packed = [[0.0f32; NR]; 3];
+        let mut out = [0.0f32; 2];
+        let run = |a: &[u8], packed: &[[f32; NR]], out: &mut [f32]| {
+            gemm_bias(F32Le::new(a), F32Le::new(&bias), 2, 3, packed, 1, out)
+        };
+        assert_eq!(run(&a, &packed, &mut out), Ok(()));
+        assert_eq!(
+            run(&a[..20], &packed, &mut out),
+            Err(Error::KernelLength {
+                what: "gemm weight or bias"
+            })
+        );
+        assert_eq!(
+            run(&a, &packed[..2], &mut out),
+            Err(Error::ScratchTooSmall {
+                needed: 3,
+                found: 2
+            })
+        );
+        assert_eq!(
+            run(&a, &packed, &mut out[..1]),
+            Err(Error::KernelLength {
+                what: "gemm output"
+            })
+        );
+    }
 }

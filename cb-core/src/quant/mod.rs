@@ -20,6 +20,7 @@
 pub mod fixed;
 pub mod fixed_math;
 mod kernels;
+mod linear;
 mod plan;
 
 use crate::blob::{self, Architecture, Blob, Preprocess, QParams};

@@ -10,30 +10,7 @@ use crate::error::{Error, Owner, Result, TensorSlot};
 use crate::kernels::conv2d::Conv2dShape;
 use crate::model::{check_tensor, tensor_slots};
 
-/// Little-endian i32 elements borrowed from the blob.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct I32Le<'a>(&'a [[u8; 4]]);
-
-impl I32Le<'_> {
-    pub fn get(&self, i: usize) -> Option<i32> {
-        self.0.get(i).map(|w| i32::from_le_bytes(*w))
-    }
-    pub fn iter(&self) -> impl Iterator<Item = i32> + '_ {
-        self.0.iter().map(|w| i32::from_le_bytes(*w))
-    }
-}
-
-/// The int8 arithmetic of one conv or dense layer or head.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct QLinear<'a> {
-    /// int8 weights as bytes, in the f32 layout of the slot.
-    pub weight: &'a [u8],
-    pub bias: I32Le<'a>,
-    pub multiplier: I32Le<'a>,
-    pub shift: I32Le<'a>,
-    pub in_zp: i32,
-    pub out_zp: i32,
-}
+use super::linear::{I32Le, QLinear};
 
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum QStep<'a> {
@@ -105,7 +82,7 @@ impl<'a> Reader<'_, 'a> {
     }
 
     fn i32s(&mut self, slot: TensorSlot, shape: &[usize]) -> Result<I32Le<'a>> {
-        Ok(I32Le(self.next(slot, shape, 4)?.as_chunks::<4>().0))
+        Ok(I32Le::new(self.next(slot, shape, 4)?))
     }
 
     /// Weight, bias, multiplier and shift of one layer or head.

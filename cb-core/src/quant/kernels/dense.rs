@@ -1,0 +1,155 @@
+//! int8 fully connected layer (and head) with burn's `[in, out]` weight
+//! layout.
+
+use super::requant::requant;
+use crate::error::{Error, Result};
+use crate::quant::linear::QLinear;
+
+/// Outputs accumulated together (one row slice of the weight per input).
+const BLOCK: usize = 16;
+
+/// `out[j] = requant(bias[j] + sum_i w[i][j] * (input[i] - in_zp))` for
+/// `j < outputs`, [`BLOCK`] outputs at a time with wrapping int32
+/// accumulators, as TFLM.
+pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
+    if Some(lin.weight.len()) != input.len().checked_mul(outputs) {
+        return Err(Error::KernelLength {
+            what: "int8 dense weight",
+        });
+    }
+    let mut o0 = 0;
+    while o0 < outputs {
+        let n = BLOCK.min(outputs - o0);
+        let mut acc = [0i32; BLOCK];
+        for (j, a) in acc.iter_mut().take(n).enumerate() {
+            *a = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
+                what: "int8 dense bias",
+            })?;
+        }
+        for (i, &x) in input.iter().enumerate() {
+            let xv = i32::from(x) - lin.in_zp;
+            let start = i * outputs + o0;
+            let row = lin
+                .weight
+                .get(start..start + n)
+                .ok_or(Error::KernelLength {
+                    what: "int8 dense weight",
+                })?;
+            for (a, &w) in acc.iter_mut().zip(row) {
+                *a = a.wrapping_add(xv * i32::from(w as i8));
+            }
+        }
+        for (j, &a) in acc.iter().take(n).enumerate() {
+            *out.get_mut(o0 + j).ok_or(Error::KernelLength {
+                what: "int8 dense output",
+            })? = requant(a, lin, o0 + j)?;
+        }
+        o0 += n;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quant::kernels::testing::{Fixture, Int8s, oracle};
+
+    /// The product written out: an exact accumulator per output, then the
+    /// oracle.
+    fn reference(f: &Fixture, in_zp: i32, out_zp: i32, x: &[i8], out: &mut [i8]) {
+        let outputs = out.len();
+        for (j, o) in out.iter_mut().enumerate() {
+            let mut acc = f.bias(j);
+            for (i, &xi) in x.iter().enumerate() {
+                acc += f.weight(i * outputs + j) * (i64::from(xi) - i64::from(in_zp));
+            }
+            *o = oracle(acc, f.requant(j), out_zp);
+        }
+    }
+
+    fn check(inputs: usize, outputs: usize, in_zp: i32, out_zp: i32, scale: f64, seed: u32) {
+        let mut g = Int8s::new(seed);
+        let weights: [i8; 4096] = core::array::from_fn(|_| g.weight());
+        let bias: [i32; 64] = core::array::from_fn(|j| (j as i32 % 7 - 3) * 1_531);
+        let scales: [f64; 64] = core::array::from_fn(|j| scale * (1.0 + j as f64 / 64.0));
+        let f = Fixture::new(
+            &weights[..inputs * outputs],
+            &bias[..outputs],
+            &scales[..outputs],
+            in_zp,
+            out_zp,
+        );
+        let x: [i8; 128] = core::array::from_fn(|_| g.int8());
+        let x = &x[..inputs];
+        let (mut got, mut want) = ([0i8; 64], [0i8; 64]);
+        dense(&f.lin(), x, outputs, &mut got[..outputs]).unwrap();
+        reference(&f, in_zp, out_zp, x, &mut want[..outputs]);
+        assert_eq!(
+            got[..outputs],
+            want[..outputs],
+            "{inputs} x {outputs}, zp {in_zp}/{out_zp}"
+        );
+    }
+
+    #[test]
+    fn matches_the_reference_across_block_boundaries() {
+        // Fewer than, exactly, and more than one block of 16 outputs.
+        for (inputs, outputs) in [(1, 1), (7, 5), (20, 16), (33, 17), (64, 40), (100, 33)] {
+            check(inputs, outputs, 0, 0, 0.003, inputs as u32);
+            check(inputs, outputs, -128, 127, 0.002, outputs as u32);
+            check(inputs, outputs, 45, -60, 0.004, 99);
+        }
+    }
+
+    #[test]
+    fn saturates_at_both_ends_of_int8() {
+        check(50, 20, 3, 0, 0.5, 10);
+        let f = Fixture::new(&[127, -127, 127, -127], &[0, 0], &[1.0, 1.0], -128, 0);
+        let mut out = [0i8; 2];
+        // Inputs [127, 127] - (-128) = 255 each: 255 * 127 * 2 and -255 * 127 * 2.
+        dense(&f.lin(), &[127, 127], 2, &mut out).unwrap();
+        assert_eq!(out, [127, -128]);
+    }
+
+    #[test]
+    fn by_hand() {
+        // W = [[1, 2, 3], [4, 5, 6]] ([in=2, out=3]), b = [1, -1, 0], x = [1, -2],
+        // scale 1, zero points 0: y = [1 - 8 + 1, 2 - 10 - 1, 3 - 12] = [-6, -9, -9].
+        let f = Fixture::new(&[1, 2, 3, 4, 5, 6], &[1, -1, 0], &[1.0; 3], 0, 0);
+        let mut out = [0i8; 3];
+        dense(&f.lin(), &[1, -2], 3, &mut out).unwrap();
+        assert_eq!(out, [-6, -9, -9]);
+        // The input zero point shifts x: x - 1 = [0, -3] -> [1 - 12, -1 - 15, 0 - 18].
+        let f = Fixture::new(&[1, 2, 3, 4, 5, 6], &[1, -1, 0], &[1.0; 3], 1, 0);
+        dense(&f.lin(), &[1, -2], 3, &mut out).unwrap();
+        assert_eq!(out, [-11, -16, -18]);
+    }
+
+    #[test]
+    fn wrong_lengths_are_kernel_length_errors() {
+        let f = Fixture::new(&[1; 6], &[0; 3], &[1.0; 3], 0, 0);
+        let mut out = [0i8; 3];
+        let e = dense(&f.lin(), &[1, 2, 3], 3, &mut out).unwrap_err();
+        assert_eq!(
+            e,
+            Error::KernelLength {
+                what: "int8 dense weight"
+            }
+        );
+        let e = dense(&f.lin(), &[1, 2], 3, &mut out[..2]).unwrap_err();
+        assert_eq!(
+            e,
+            Error::KernelLength {
+                what: "int8 dense output"
+            }
+        );
+        let f = Fixture::new(&[1; 6], &[0; 2], &[1.0; 2], 0, 0);
+        let e = dense(&f.lin(), &[1, 2], 3, &mut out).unwrap_err();
+        assert_eq!(
+            e,
+            Error::KernelLength {
+                what: "int8 dense bias"
+            }
+        );
+    }
+}
