@@ -29,15 +29,22 @@
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 #![cfg_attr(test, allow(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+mod arch_walk;
 pub mod blob;
 pub mod bonus;
 mod crc32;
 mod error;
 pub mod kernels;
+mod load;
 mod math;
 mod model;
 pub mod normalise;
+mod observation;
 pub mod quant;
+mod scratch;
+mod slots;
 
 pub use error::{Error, Owner, Result, TensorSlot};
-pub use model::{Model, Observation, Outputs, Posterior, SlotSpec, Stage, tensor_slots};
+pub use model::{Model, Outputs, Posterior, Stage};
+pub use observation::Observation;
+pub use slots::{SlotSpec, tensor_slots};

@@ -3,13 +3,12 @@
 mod forward;
 mod plan;
 
-pub use forward::{Observation, Outputs, Posterior, Stage};
-pub(crate) use plan::check_tensor;
-pub use plan::{SlotSpec, tensor_slots};
+pub use forward::{Outputs, Posterior, Stage};
 
 use crate::blob::{self, Architecture, Blob, Preprocess};
 use crate::error::{Error, Result};
 use crate::normalise::ObservationNormaliser;
+use crate::observation::Observation;
 use plan::Plan;
 
 /// A model ready to run: decoded, validated, with every size precomputed.
@@ -69,12 +68,12 @@ impl<'a> Model<'a> {
 
     /// Elements of one observation (`C * H * W`).
     pub fn input_len(&self) -> usize {
-        self.plan.input_len
+        self.plan.sizes.input_len
     }
 
     /// Length of the trunk's flat feature vector.
     pub fn feature_len(&self) -> usize {
-        self.plan.features
+        self.plan.sizes.features
     }
 
     /// Size `K` of the latent, if the model has a compressor head.
@@ -84,12 +83,12 @@ impl<'a> Model<'a> {
 
     /// Number of trainable parameters (normaliser statistics excluded).
     pub fn params(&self) -> usize {
-        self.plan.params
+        self.plan.sizes.params
     }
 
     /// Multiply-accumulates of one forward pass through the trunk and all heads.
     pub fn macs(&self) -> usize {
-        self.plan.macs
+        self.plan.sizes.macs
     }
 
     /// How many f32 of scratch one forward pass needs: two activation buffers,
@@ -97,21 +96,48 @@ impl<'a> Model<'a> {
     pub fn scratch_len(&self) -> usize {
         // Cannot overflow: validation checked each term against the address
         // space, and their sum is bounded by a few times the largest one.
-        self.layout().map_or(usize::MAX, |l| l.total)
+        forward::layout(&self.plan).map_or(usize::MAX, |l| l.total())
     }
 
-    fn layout(&self) -> Result<forward::Layout> {
-        forward::Layout::new(&self.plan)
+    /// Run the whole network on one observation, using `scratch` (at least
+    /// [`Model::scratch_len`] f32) for every intermediate value; the outputs
+    /// borrow from it.
+    ///
+    /// Errors on a wrong observation length, a NaN or infinite input, short
+    /// scratch, or a non-finite result.
+    pub fn infer<'s, O: Observation + ?Sized>(
+        &self,
+        obs: &O,
+        scratch: &'s mut [f32],
+    ) -> Result<Outputs<'s>> {
+        self.infer_traced(obs, scratch, &mut |_, _| {})
     }
 
-    fn check_scratch(&self, scratch: &[f32]) -> Result<forward::Layout> {
-        let layout = self.layout()?;
-        if scratch.len() < layout.total {
-            return Err(Error::ScratchTooSmall {
-                needed: layout.total,
-                found: scratch.len(),
-            });
+    /// [`Model::infer`], handing every intermediate tensor to `trace` as it is
+    /// computed: the normalised input, each layer's output, and each head's
+    /// raw output (the sigma head before softplus). Used to calibrate int8
+    /// quantisation on the exact f32 arithmetic of this crate.
+    pub fn infer_traced<'s, O: Observation + ?Sized>(
+        &self,
+        obs: &O,
+        scratch: &'s mut [f32],
+        trace: &mut dyn FnMut(Stage, &[f32]),
+    ) -> Result<Outputs<'s>> {
+        forward::infer_traced(&self.plan, &self.normaliser(), obs, scratch, trace)
+    }
+
+    /// The compressor's posterior and novelty bonus for one observation (see
+    /// [`Model::infer`]); [`Error::NoCompressorHead`] for a policy-only model.
+    pub fn posterior<'s, O: Observation + ?Sized>(
+        &self,
+        obs: &O,
+        scratch: &'s mut [f32],
+    ) -> Result<Posterior<'s>> {
+        if self.plan.compressor.is_none() {
+            return Err(Error::NoCompressorHead);
         }
-        Ok(layout)
+        self.infer(obs, scratch)?
+            .posterior
+            .ok_or(Error::NoCompressorHead)
     }
 }

@@ -23,11 +23,13 @@ mod kernels;
 mod linear;
 mod plan;
 
+use crate::arch_walk::conv_out_len;
 use crate::blob::{self, Architecture, Blob, Preprocess, QParams};
 use crate::bonus;
 use crate::error::{Error, Result};
-use crate::model::Observation;
 use crate::normalise::ObservationNormaliser;
+use crate::observation::Observation;
+use crate::scratch::{Layout, Regions, first, first_mut};
 use fixed_math::{Q16, ToQ16};
 use plan::{QHead, QPlan, QStep};
 
@@ -67,27 +69,6 @@ pub struct QuantModel<'a> {
     preprocess: Preprocess,
     plan: QPlan<'a>,
     to_q16: Option<(ToQ16, ToQ16)>,
-}
-
-#[derive(Clone, Copy)]
-struct Layout {
-    act: usize,
-    col: usize,
-    latent: usize,
-    actions: usize,
-    values: usize,
-    total: usize,
-}
-
-/// An activation buffer shorter than the plan says: a planning bug.
-const ACTIVATION: Error = Error::KernelLength {
-    what: "int8 activation buffer",
-};
-
-fn split(buf: &mut [i8], at: usize) -> Result<(&mut [i8], &mut [i8])> {
-    let found = buf.len();
-    buf.split_at_mut_checked(at)
-        .ok_or(Error::ScratchTooSmall { needed: at, found })
 }
 
 impl<'a> QuantModel<'a> {
@@ -131,50 +112,46 @@ impl<'a> QuantModel<'a> {
 
     /// Elements of one observation.
     pub fn input_len(&self) -> usize {
-        self.plan.input_len
+        self.plan.sizes.input_len
     }
 
     /// Trainable parameters (weights and biases).
     pub fn params(&self) -> usize {
-        self.plan.params
+        self.plan.sizes.params
     }
 
     /// Multiply-accumulates of one forward pass.
     pub fn macs(&self) -> usize {
-        self.plan.macs
+        self.plan.sizes.macs
     }
 
-    fn layout(&self) -> Layout {
+    /// The scratch layout of the forward pass, in bytes; `None` if its total
+    /// overflows (then no scratch is large enough).
+    fn layout(&self) -> Option<Layout> {
         let p = &self.plan;
-        let latent = p.mu.map_or(0, |h| h.outputs);
-        let actions = p.policy.map_or(0, |h| h.outputs);
-        let values = p.value.map_or(0, |h| h.outputs);
-        let total = [
-            p.max_activation,
-            p.max_activation,
-            p.max_col,
-            latent,
-            latent,
-            actions,
-            values,
-        ]
-        .iter()
-        .try_fold(0usize, |a, &n| a.checked_add(n))
-        .unwrap_or(usize::MAX);
-        Layout {
-            act: p.max_activation,
-            col: p.max_col,
-            latent,
-            actions,
-            values,
-            total,
-        }
+        Layout::new(
+            p.sizes.max_activation,
+            p.sizes.max_patch,
+            p.mu.map_or(0, |h| h.outputs),
+            p.policy.map_or(0, |h| h.outputs),
+            p.value.map_or(0, |h| h.outputs),
+        )
     }
 
     /// Bytes of int8 scratch one forward pass needs (activations, one gathered
     /// patch, head outputs): about a quarter of the f32 model's scratch.
     pub fn scratch_len(&self) -> usize {
-        self.layout().total
+        self.layout().map_or(usize::MAX, |l| l.total())
+    }
+
+    /// `scratch` checked against the layout and cut into its regions.
+    fn regions<'s>(&self, scratch: &'s mut [i8]) -> Result<Regions<'s, i8>> {
+        let layout = self.layout().ok_or(Error::ScratchTooSmall {
+            needed: usize::MAX,
+            found: scratch.len(),
+        })?;
+        layout.check(scratch)?;
+        layout.split(scratch)
     }
 
     /// Run the network on one observation (normalised and quantised first).
@@ -183,16 +160,9 @@ impl<'a> QuantModel<'a> {
         obs: &O,
         scratch: &'s mut [i8],
     ) -> Result<QuantOutputs<'s>> {
-        let layout = self.layout();
-        if scratch.len() < layout.total {
-            return Err(Error::ScratchTooSmall {
-                needed: layout.total,
-                found: scratch.len(),
-            });
-        }
-        let (cur, _) = split(scratch, layout.act)?;
-        obs.quantise_into(&self.normaliser(), self.plan.input, cur)?;
-        self.run(scratch, layout)
+        let r = self.regions(scratch)?;
+        obs.quantise_into(&self.normaliser(), self.plan.input, r.cur)?;
+        self.run(r)
     }
 
     /// Run the network on an input already normalised and quantised with
@@ -202,43 +172,26 @@ impl<'a> QuantModel<'a> {
         input: &[i8],
         scratch: &'s mut [i8],
     ) -> Result<QuantOutputs<'s>> {
-        let layout = self.layout();
-        if input.len() != self.plan.input_len {
+        if input.len() != self.plan.sizes.input_len {
             return Err(Error::InputLength {
-                expected: self.plan.input_len,
+                expected: self.plan.sizes.input_len,
                 found: input.len(),
             });
         }
-        if scratch.len() < layout.total {
-            return Err(Error::ScratchTooSmall {
-                needed: layout.total,
-                found: scratch.len(),
-            });
-        }
-        scratch
-            .get_mut(..input.len())
-            .ok_or(ACTIVATION)?
-            .copy_from_slice(input);
-        self.run(scratch, layout)
+        let r = self.regions(scratch)?;
+        first_mut(r.cur, input.len())?.copy_from_slice(input);
+        self.run(r)
     }
 
-    fn run<'s>(&self, scratch: &'s mut [i8], layout: Layout) -> Result<QuantOutputs<'s>> {
-        let (mut cur, rest) = split(scratch, layout.act)?;
-        let (mut next, rest) = split(rest, layout.act)?;
-        let (col, rest) = split(rest, layout.col)?;
-        let (mu_buf, rest) = split(rest, layout.latent)?;
-        let (sigma_buf, rest) = split(rest, layout.latent)?;
-        let (policy_buf, rest) = split(rest, layout.actions)?;
-        let (value_buf, _) = split(rest, layout.values)?;
-        let mut len = self.plan.input_len;
+    fn run<'s>(&self, r: Regions<'s, i8>) -> Result<QuantOutputs<'s>> {
+        let (mut cur, mut next) = (r.cur, r.next);
+        let mut len = self.plan.sizes.input_len;
         for step in &self.plan.steps {
             match step {
                 QStep::Conv { shape, lin } => {
-                    let [oh, ow] = shape.out_hw().ok_or(Error::SizeOverflow)?;
-                    let out_len = shape.out_c * oh * ow;
-                    let input = cur.get(..len).ok_or(ACTIVATION)?;
-                    let out = next.get_mut(..out_len).ok_or(ACTIVATION)?;
-                    kernels::conv2d(shape, lin, input, col, out)?;
+                    let out_len = conv_out_len(shape)?;
+                    let out = first_mut(next, out_len)?;
+                    kernels::conv2d(shape, lin, first(cur, len)?, r.col, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = out_len;
                 }
@@ -247,32 +200,23 @@ impl<'a> QuantModel<'a> {
                     outputs,
                     lin,
                 } => {
-                    let input = cur.get(..*inputs).ok_or(ACTIVATION)?;
-                    let out = next.get_mut(..*outputs).ok_or(ACTIVATION)?;
-                    kernels::dense(lin, input, *outputs, out)?;
+                    let out = first_mut(next, *outputs)?;
+                    kernels::dense(lin, first(cur, *inputs)?, *outputs, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = *outputs;
                 }
-                QStep::Relu { len: n, zp } => {
-                    kernels::relu(cur.get_mut(..*n).ok_or(ACTIVATION)?, *zp);
-                }
+                QStep::Relu { len: n, zp } => kernels::relu(first_mut(cur, *n)?, *zp),
                 QStep::Leaky {
                     len: n,
                     in_zp,
                     out_zp,
                     identity,
                     alpha,
-                } => kernels::leaky_relu(
-                    cur.get_mut(..*n).ok_or(ACTIVATION)?,
-                    *in_zp,
-                    *out_zp,
-                    *identity,
-                    *alpha,
-                ),
+                } => kernels::leaky_relu(first_mut(cur, *n)?, *in_zp, *out_zp, *identity, *alpha),
                 QStep::Nothing => {}
             }
         }
-        let features = cur.get(..self.plan.features).ok_or(ACTIVATION)?;
+        let features = first(cur, self.plan.sizes.features)?;
         let head = |h: Option<QHead<'_>>, buf: &'s mut [i8]| -> Result<Option<QTensor<'s>>> {
             match h {
                 Some(h) => {
@@ -286,10 +230,10 @@ impl<'a> QuantModel<'a> {
             }
         };
         Ok(QuantOutputs {
-            mu: head(self.plan.mu, mu_buf)?,
-            sigma_pre: head(self.plan.sigma, sigma_buf)?,
-            policy_logits: head(self.plan.policy, policy_buf)?,
-            values: head(self.plan.value, value_buf)?,
+            mu: head(self.plan.mu, r.mu)?,
+            sigma_pre: head(self.plan.sigma, r.sigma)?,
+            policy_logits: head(self.plan.policy, r.policy)?,
+            values: head(self.plan.value, r.value)?,
         })
     }
 
