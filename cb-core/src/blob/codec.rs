@@ -1,7 +1,7 @@
 //! Turning bytes into a [`Blob`] and back, with the magic, version and checksum
 //! checks in the order that gives the most useful error.
 
-use super::{Blob, BlobV1, FORMAT_VERSION, MAGIC, OLDEST_FORMAT_VERSION};
+use super::format::{Blob, BlobV1, FORMAT_VERSION, MAGIC, OLDEST_FORMAT_VERSION};
 use crate::crc32::crc32;
 use crate::error::{Error, Result};
 

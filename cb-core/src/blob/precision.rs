@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::MAX_LAYERS;
+use super::arch::MAX_LAYERS;
 
 /// Precision of the network's weights and arithmetic.
 ///
