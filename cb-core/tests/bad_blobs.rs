@@ -1,5 +1,8 @@
 //! Every way a blob can be malformed, each reached by a crafted blob, and every
 //! runtime input error. None may panic.
+//!
+//! (Over 400 lines on purpose: one test per malformation, kept in one file so
+//! the list of ways a blob can be wrong is complete in one place.)
 
 use cb_blob::OwnedBlob;
 use cb_blob::random::{random_blob, small_compressor, tiny_compressor};

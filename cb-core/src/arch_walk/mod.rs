@@ -11,34 +11,11 @@
 
 mod shapes;
 
-pub(crate) use shapes::{Head, HeadSizes, LayerShape, Weight};
+pub(crate) use shapes::{Head, HeadSizes, LayerShape, Sizes, Weight};
 
 use crate::blob::{Activation, Architecture, Heads, InputShape, Layer, MAX_LAYERS};
 use crate::error::{Error, Result};
 use crate::kernels::conv2d::Conv2dShape;
-
-/// The sizes a plan keeps, from a finished walk.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Sizes {
-    /// Elements of one observation (`C * H * W`).
-    pub input_len: usize,
-    /// Length of the trunk's flat feature vector.
-    pub features: usize,
-    /// Largest activation, in elements (two buffers of this size ping-pong).
-    pub max_activation: usize,
-    /// Largest f32 packed-patch buffer of any convolution
-    /// ([`Conv2dShape::col_len`]), in f32.
-    pub max_packed: usize,
-    /// Largest single patch of any convolution (`in_c * kh * kw`,
-    /// [`Conv2dShape::patch_len`]): the int8 gather buffer, in bytes.
-    pub max_patch: usize,
-    /// Trainable parameters (weights and biases; normaliser statistics and
-    /// requantisation tensors excluded).
-    pub params: usize,
-    /// Multiply-accumulates of one forward pass through the trunk and every
-    /// head.
-    pub macs: usize,
-}
 
 /// The shape that reaches the next layer.
 #[derive(Debug, Clone, Copy)]

@@ -1,5 +1,5 @@
 //! What the walk yields: each trunk layer's shape, the weight shapes of
-//! layers and heads, and the heads' sizes.
+//! layers and heads, the heads' sizes, and the sizes a plan keeps.
 
 use crate::blob::{Activation, MAX_RANK};
 use crate::error::{Owner, TensorSlot};
@@ -150,4 +150,27 @@ impl HeadSizes {
     pub fn weight(&self, head: Head) -> Option<Weight> {
         self.outputs(head).map(|n| Weight::dense(self.features, n))
     }
+}
+
+/// The sizes a plan keeps, from a finished walk.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sizes {
+    /// Elements of one observation (`C * H * W`).
+    pub input_len: usize,
+    /// Length of the trunk's flat feature vector.
+    pub features: usize,
+    /// Largest activation, in elements (two buffers of this size ping-pong).
+    pub max_activation: usize,
+    /// Largest f32 packed-patch buffer of any convolution
+    /// ([`Conv2dShape::col_len`]), in f32.
+    pub max_packed: usize,
+    /// Largest single patch of any convolution (`in_c * kh * kw`,
+    /// [`Conv2dShape::patch_len`]): the int8 gather buffer, in bytes.
+    pub max_patch: usize,
+    /// Trainable parameters (weights and biases; normaliser statistics and
+    /// requantisation tensors excluded).
+    pub params: usize,
+    /// Multiply-accumulates of one forward pass through the trunk and every
+    /// head.
+    pub macs: usize,
 }
