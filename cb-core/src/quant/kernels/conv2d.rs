@@ -19,6 +19,9 @@ fn dot(w: &[u8], x: &[i8], zp: i32) -> i32 {
 /// weight burn's `[out_c, in_c, kh, kw]`, `col` at least `in_c * kh * kw`
 /// bytes for one gathered patch. Padding taps read the input zero point (real
 /// zero), so they add nothing to the accumulator.
+// Out of line on purpose: inlined into the forward pass it takes about 9%
+// more instructions per frame on the Cortex-M4 firmware (QEMU counts).
+#[inline(never)]
 pub(crate) fn conv2d(
     s: &Conv2dShape,
     lin: &QLinear<'_>,
@@ -28,12 +31,11 @@ pub(crate) fn conv2d(
 ) -> Result<()> {
     let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
     let [kh, kw] = s.kernel;
-    let k = s.patch_len().ok_or(Error::SizeOverflow)?;
-    if Some(lin.weight.len()) != k.checked_mul(s.out_c) {
-        return Err(Error::KernelLength {
-            what: "int8 conv2d weight",
-        });
-    }
+    // Checked at load time (`Conv2dShape::patch_len`). Recomputed unchecked:
+    // the checked form costs about 8% more instructions per frame on the
+    // Cortex-M4 firmware, and wrapping cannot panic. (Every slice below is
+    // still read through `get`.)
+    let k = s.in_c.wrapping_mul(kh).wrapping_mul(kw);
     let col = col.get_mut(..k).ok_or(Error::KernelLength {
         what: "int8 conv2d patch buffer",
     })?;

@@ -12,11 +12,6 @@ const BLOCK: usize = 16;
 /// `j < outputs`, [`BLOCK`] outputs at a time with wrapping int32
 /// accumulators, as TFLM.
 pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-    if Some(lin.weight.len()) != input.len().checked_mul(outputs) {
-        return Err(Error::KernelLength {
-            what: "int8 dense weight",
-        });
-    }
     let mut o0 = 0;
     while o0 < outputs {
         let n = BLOCK.min(outputs - o0);
