@@ -14,6 +14,9 @@ pub const NR: usize = 16;
 /// Rows of `A` processed together.
 const MR: usize = 4;
 
+/// A weight or output row the checked lengths promise is missing.
+const GEMM_ROWS: Error = Error::KernelLength { what: "gemm rows" };
+
 /// Number of packed panel rows (`[f32; NR]`) needed for a `k x n` matrix.
 pub fn packed_rows(k: usize, n: usize) -> Option<usize> {
     n.div_ceil(NR).checked_mul(k)
@@ -35,10 +38,20 @@ pub fn gemm_bias(
     let a_len = m.checked_mul(k).ok_or(Error::SizeOverflow)?;
     let out_len = m.checked_mul(n).ok_or(Error::SizeOverflow)?;
     let b_rows = packed_rows(k, n).ok_or(Error::SizeOverflow)?;
-    if a.len() != a_len || bias.len() != m || packed.len() < b_rows || out.len() < out_len {
+    if a.len() != a_len || bias.len() != m {
+        return Err(Error::KernelLength {
+            what: "gemm weight or bias",
+        });
+    }
+    if packed.len() < b_rows {
         return Err(Error::ScratchTooSmall {
-            needed: out_len,
-            found: out.len(),
+            needed: b_rows,
+            found: packed.len(),
+        });
+    }
+    if out.len() < out_len {
+        return Err(Error::KernelLength {
+            what: "gemm output",
         });
     }
     if n == 0 || k == 0 {
@@ -56,17 +69,17 @@ pub fn gemm_bias(
         if remaining >= MR {
             let mut block: [(&[[u8; 4]], f32); MR] = [(&[], 0.0); MR];
             for slot in block.iter_mut() {
-                *slot = rows.next().ok_or(Error::SizeOverflow)?;
+                *slot = rows.next().ok_or(GEMM_ROWS)?;
             }
             let mut outs: [&mut [f32]; MR] = Default::default();
             for o in outs.iter_mut() {
-                *o = out_rows.next().ok_or(Error::SizeOverflow)?;
+                *o = out_rows.next().ok_or(GEMM_ROWS)?;
             }
             tile4(block, packed, k, n, outs);
             r += MR;
         } else {
-            let (row, b) = rows.next().ok_or(Error::SizeOverflow)?;
-            let o = out_rows.next().ok_or(Error::SizeOverflow)?;
+            let (row, b) = rows.next().ok_or(GEMM_ROWS)?;
+            let o = out_rows.next().ok_or(GEMM_ROWS)?;
             tile1(row, b, packed, k, o);
             r += 1;
         }
@@ -187,5 +200,36 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn a_wrong_weight_is_a_kernel_length_error_and_short_panels_short_scratch() {
+        let a = [0u8; 4 * 6];
+        let bias = [0u8; 4 * 2];
+        let packed = [[0.0f32; NR]; 3];
+        let mut out = [0.0f32; 2];
+        let run = |a: &[u8], packed: &[[f32; NR]], out: &mut [f32]| {
+            gemm_bias(F32Le::new(a), F32Le::new(&bias), 2, 3, packed, 1, out)
+        };
+        assert_eq!(run(&a, &packed, &mut out), Ok(()));
+        assert_eq!(
+            run(&a[..20], &packed, &mut out),
+            Err(Error::KernelLength {
+                what: "gemm weight or bias"
+            })
+        );
+        assert_eq!(
+            run(&a, &packed[..2], &mut out),
+            Err(Error::ScratchTooSmall {
+                needed: 3,
+                found: 2
+            })
+        );
+        assert_eq!(
+            run(&a, &packed, &mut out[..1]),
+            Err(Error::KernelLength {
+                what: "gemm output"
+            })
+        );
     }
 }
