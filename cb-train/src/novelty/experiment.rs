@@ -28,6 +28,7 @@ use crate::novelty::distraction::{self, DonorPool, Geometry};
 use crate::novelty::report;
 use crate::novelty::rnd;
 use crate::novelty::simhash::SimHash;
+use crate::novelty::summary;
 use crate::novelty_demo::mnist_compressor;
 use crate::train;
 
@@ -280,7 +281,7 @@ pub struct RunOptions {
 }
 
 /// Run (or resume) the experiment, then write the figures, tables and report.
-pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<report::Summary, TrainError> {
+pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<summary::Summary, TrainError> {
     cfg.validate()?;
     if opts.jobs == 0 {
         return Err(TrainError::Config("--jobs must be at least 1".into()));

@@ -10,3 +10,4 @@ pub mod report;
 pub mod rnd;
 pub mod sdr;
 pub mod simhash;
+pub mod summary;

@@ -1,0 +1,164 @@
+//! What the static experiment measured, computed from its finished cells:
+//! the Fig. 3 curves, the Fig. 4 heat maps and the Table 1 entries (the
+//! report writes them out).
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use crate::novelty::cells::CellResult;
+use crate::novelty::config::{Method, NoveltyConfig};
+use crate::novelty::distraction::Distraction;
+use crate::novelty::sdr::{self, SdrReport};
+use crate::stats::{self, mean};
+
+/// One Fig. 3 curve: mean test KL (over seeds) per retention ratio.
+#[derive(Debug, Clone, Serialize)]
+pub struct Fig3Curve {
+    /// Target class.
+    pub target: u8,
+    /// Retention ratios with a result.
+    pub p_t: Vec<f64>,
+    /// Mean KL at each.
+    pub mean_kl: Vec<f64>,
+    /// Spearman correlation of the curve with `p_t` (-1 is a perfect detector).
+    pub spearman: f64,
+    /// Whether the curve never rises.
+    pub non_increasing: bool,
+}
+
+/// One Table 1 entry.
+#[derive(Debug, Clone, Serialize)]
+pub struct Table1Entry {
+    /// Method.
+    pub method: Method,
+    /// Distraction type.
+    pub distraction: Distraction,
+    /// SDR of the heat map (`None` if the map is incomplete).
+    pub sdr: Option<SdrReport>,
+    /// The paper's SDR for this cell, where it reports one.
+    pub paper: Option<f64>,
+}
+
+/// What a run measured, as written to `summary.json`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    /// Data set label.
+    pub dataset: String,
+    /// Units in the experiment.
+    pub cells_total: usize,
+    /// Units with a result on disk.
+    pub cells_done: usize,
+    /// Units computed by this invocation.
+    pub cells_run_now: usize,
+    /// Wall time of this invocation's computing, seconds.
+    pub run_seconds: f64,
+    /// Sum of the per-unit wall times of all finished units, seconds.
+    pub compute_seconds: f64,
+    /// Wall time of all computing invocations logged in `runs.csv`, seconds.
+    pub logged_wall_seconds: f64,
+    /// Fig. 3 curves.
+    pub fig3: Vec<Fig3Curve>,
+    /// Table 1.
+    pub table1: Vec<Table1Entry>,
+}
+
+/// The paper's Table 1 (SDR; box, noise, object).
+pub fn paper_sdr(dataset: &str, method: Method, d: Distraction) -> Option<f64> {
+    let row: [f64; 3] = match (dataset, method) {
+        ("mnist", Method::Cb) => [2.57, 1.76, 2.82],
+        ("mnist", Method::CbNoKl) => [1.11, 0.85, 0.80],
+        ("mnist", Method::Rnd) => [2.29, 0.57, 2.18],
+        ("mnist", Method::SimHash) => [0.06, 0.06, 0.05],
+        ("fashion-mnist", Method::Cb) => [4.97, 1.78, 3.09],
+        ("fashion-mnist", Method::CbNoKl) => [0.39, 0.26, 0.24],
+        ("fashion-mnist", Method::Rnd) => [1.44, 0.53, 1.70],
+        ("fashion-mnist", Method::SimHash) => [0.22, 0.07, 0.22],
+        _ => return None,
+    };
+    Some(match d {
+        Distraction::RandomBox => row[0],
+        Distraction::PixelNoise => row[1],
+        Distraction::Object => row[2],
+    })
+}
+
+/// The Fig. 4 heat map of `method` under `d`: rows `p_t`, columns `p_d`, each
+/// cell the mean over seeds and targets; `None` where no result exists.
+pub fn heat_map(
+    cfg: &NoveltyConfig,
+    results: &BTreeMap<String, CellResult>,
+    method: Method,
+    d: Distraction,
+) -> Vec<Vec<Option<f64>>> {
+    let mut acc: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    for r in results.values() {
+        if r.unit.distraction != Some(d) {
+            continue;
+        }
+        let i = cfg.p_t.iter().position(|&p| p == r.unit.p_t);
+        let j = cfg.p_d.iter().position(|&p| p == r.unit.p_d);
+        if let (Some(i), Some(j), Some(s)) = (i, j, r.score(method)) {
+            acc.entry((i, j)).or_default().push(s);
+        }
+    }
+    (0..cfg.p_t.len())
+        .map(|i| {
+            (0..cfg.p_d.len())
+                .map(|j| acc.get(&(i, j)).and_then(|v| mean(v)))
+                .collect()
+        })
+        .collect()
+}
+
+/// The heat map with every cell present, or `None`.
+pub fn complete(map: &[Vec<Option<f64>>]) -> Option<Vec<Vec<f64>>> {
+    map.iter().map(|r| r.iter().copied().collect()).collect()
+}
+
+/// The Fig. 3 curve of each Fig. 3 target class.
+pub fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) -> Vec<Fig3Curve> {
+    cfg.fig3_targets
+        .iter()
+        .map(|&target| {
+            let mut p_t = Vec::new();
+            let mut mean_kl = Vec::new();
+            for &p in &cfg.p_t {
+                let v: Vec<f64> = results
+                    .values()
+                    .filter(|r| r.unit.distraction.is_none() && r.unit.target == target)
+                    .filter(|r| r.unit.p_t == p)
+                    .filter_map(|r| r.score(Method::Cb))
+                    .collect();
+                if let Some(m) = mean(&v) {
+                    p_t.push(p);
+                    mean_kl.push(m);
+                }
+            }
+            Fig3Curve {
+                target,
+                spearman: stats::spearman(&mean_kl, &p_t),
+                non_increasing: stats::non_increasing(&mean_kl),
+                p_t,
+                mean_kl,
+            }
+        })
+        .collect()
+}
+
+/// The Table 1 entry of `method` under `d` (its SDR where the heat map is
+/// complete).
+pub fn table1_entry(
+    cfg: &NoveltyConfig,
+    results: &BTreeMap<String, CellResult>,
+    method: Method,
+    d: Distraction,
+) -> Table1Entry {
+    let full = complete(&heat_map(cfg, results, method, d));
+    Table1Entry {
+        method,
+        distraction: d,
+        sdr: full.as_ref().and_then(|g| sdr::sdr(g, &cfg.p_t)),
+        paper: paper_sdr(&cfg.dataset, method, d),
+    }
+}
