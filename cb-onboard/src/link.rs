@@ -14,6 +14,9 @@
 //! sent (they are what the ground station steers by; they may overdraw the
 //! bucket); a kept frame is sent only when the bucket holds its size, and is
 //! counted as dropped otherwise.
+//!
+//! (Over 400 lines: the encoder, the decoder and the budget are one wire
+//! format; the last 160 lines are its unit tests.)
 
 use postcard::ser_flavors::crc::CrcModifier;
 use postcard::ser_flavors::{Cobs, Slice};

@@ -1,5 +1,8 @@
 //! Training the compressor on labelled images (the static setting of the
 //! paper's Section 5.1): `q(y|z)` categorical, VIB loss, Adam.
+//!
+//! (Over 400 lines: the training loop with its resume path is one job; the
+//! last 175 lines are its unit tests.)
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;

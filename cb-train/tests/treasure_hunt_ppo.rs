@@ -1,5 +1,8 @@
 //! PPO on Treasure Hunt: configuration, each exploration bonus on a tiny
 //! case, a whole (tiny) run with its files, and the experiment's resume.
+//!
+//! (Over 400 lines: one test per PPO property sharing the tiny settings
+//! and helpers at the top; split, each file would repeat them.)
 
 use cb_train::rl::config::RlConfig;
 use cb_train::rl::experiment::{self, ExperimentConfig};

@@ -11,6 +11,9 @@
 //! are not edges (a parent owns its children), but a parent's `use
 //! child::Item` is. Strongly connected components of more than one file
 //! are the cycles.
+//!
+//! (Over 400 lines: a self-contained checker and the test of the checker
+//! itself, which belong together.)
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
