@@ -106,7 +106,7 @@ fn the_experiment_runs_resumes_and_reports() {
     let second = experiment::run(&cfg, &opts).unwrap();
     assert_eq!(second.cells_run_now, 0);
     assert_eq!(second.cells_done, 14);
-    let sdrs = |s: &cb_train::novelty::report::Summary| {
+    let sdrs = |s: &cb_train::novelty::summary::Summary| {
         s.table1
             .iter()
             .map(|e| e.sdr.map(|r| r.sdr.to_bits()))

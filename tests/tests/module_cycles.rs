@@ -315,12 +315,11 @@ fn resolve(
         }
     }
     // an item the module only re-exports lives where its path leads
-    if let Some(path) = item.and_then(|i| reexported.get(&target)?.get(i)) {
-        if depth < 8 {
-            if let Some(t) = resolve(&target, path, modules, bin_root, reexported, depth + 1) {
-                return (t != here).then_some(t);
-            }
-        }
+    if let Some(path) = item.and_then(|i| reexported.get(&target)?.get(i))
+        && depth < 8
+        && let Some(t) = resolve(&target, path, modules, bin_root, reexported, depth + 1)
+    {
+        return (t != here).then_some(t);
     }
     (modules.contains(&target) && target != here).then_some(target)
 }
