@@ -33,7 +33,14 @@ pub struct DemoConfig {
     /// Continue from this checkpoint (written by an earlier run with the same
     /// data settings) for `train.epochs` more epochs.
     pub resume: Option<PathBuf>,
+    /// The demo fails unless the bonus tells the rare digit's test images
+    /// from the other digits' with an AUROC above this ([`DEFAULT_MIN_AUROC`]:
+    /// better than chance).
+    pub min_auroc: f64,
 }
+
+/// The demo's pass mark: an AUROC above chance.
+pub const DEFAULT_MIN_AUROC: f64 = 0.5;
 
 /// What the demo measured.
 #[derive(Debug, Clone, Serialize)]
@@ -52,15 +59,69 @@ pub struct DemoResult {
     pub rare_kl: f64,
     /// Mean KL of the common class's test images.
     pub common_kl: f64,
+    /// Rank of the rare class among the ten by mean KL (1 = the highest).
+    pub rare_rank: usize,
+    /// AUROC of the bonus for "this test image is the rare digit" against
+    /// all other test digits (0.5 = chance, 1 = every rare image scores
+    /// above every other).
+    pub auroc: f64,
     /// Final training loss (mean of the last 20 steps).
     pub final_loss: f64,
     /// Wall time of training, seconds.
     pub train_seconds: f64,
 }
 
+/// The training images of a rare-class run: the first `train_size` training
+/// images with only a `retain` share of class `rare` kept (chosen with
+/// `seed`), in [0, 1].
+pub struct RareSubset {
+    /// Pixels, image after image.
+    pub images: Vec<f32>,
+    /// Labels.
+    pub labels: Vec<u8>,
+    /// Images of the rare class kept.
+    pub rare_kept: usize,
+}
+
+/// Build the [`RareSubset`] of `train`.
+pub fn rare_subset(
+    train: &crate::data::idx::Split,
+    train_size: usize,
+    rare: u8,
+    retain: f64,
+    seed: u64,
+) -> RareSubset {
+    let mut rng = StdRng::seed_from_u64(seed ^ 0xD16_1715);
+    let n = train_size.min(train.images.count);
+    let rare_idx: Vec<usize> = (0..n).filter(|&i| train.labels[i] == rare).collect();
+    let mut keep_rare = rare_idx.clone();
+    keep_rare.shuffle(&mut rng);
+    keep_rare.truncate((rare_idx.len() as f64 * retain).round() as usize);
+    let kept: std::collections::HashSet<usize> = keep_rare.iter().copied().collect();
+    let chosen: Vec<usize> = (0..n)
+        .filter(|&i| train.labels[i] != rare || kept.contains(&i))
+        .collect();
+    let mut images = Vec::with_capacity(chosen.len() * 784);
+    let mut labels = Vec::with_capacity(chosen.len());
+    for &i in &chosen {
+        images.extend(train.images.image(i).iter().map(|&p| f32::from(p) / 255.0));
+        labels.push(train.labels[i]);
+    }
+    RareSubset {
+        images,
+        labels,
+        rare_kept: keep_rare.len(),
+    }
+}
+
 /// The compressor used on 28x28 digits: convs 16/4x4/s2 and 32/4x4/s2 with
 /// leaky ReLU, flatten (800), K = 32.
 pub fn mnist_compressor() -> Architecture {
+    mnist_compressor_with_latent(32)
+}
+
+/// [`mnist_compressor`] with `k` latent dimensions.
+pub fn mnist_compressor_with_latent(k: u16) -> Architecture {
     let leaky = Layer::Activation(Activation::LeakyRelu { slope: 0.2 });
     let conv = |out, k, s| Layer::Conv2d {
         out_channels: out,
@@ -83,20 +144,24 @@ pub fn mnist_compressor() -> Architecture {
         ])
         .unwrap_or_default(),
         heads: Heads {
-            latent: Some(32),
+            latent: Some(k),
             policy_actions: None,
             value_outputs: None,
         },
     }
 }
 
-/// Run the demo; errors if the rare class does not score higher than the
-/// common one (the result is still written).
+/// Run the demo; errors if the bonus does not tell the rare class's test
+/// images from the other classes' with an AUROC above `cfg.min_auroc` (the
+/// result is still written).
 pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     if cfg.rare > 9 || cfg.common > 9 || cfg.rare == cfg.common {
         return Err(TrainError::Config(
             "--rare and --common must be different digits 0-9".into(),
         ));
+    }
+    if !(0.0..=1.0).contains(&cfg.min_auroc) {
+        return Err(TrainError::Config("--min-auroc must be in [0, 1]".into()));
     }
     if !(0.0..=1.0).contains(&cfg.retain) {
         return Err(TrainError::Config("--retain must be in [0, 1]".into()));
@@ -117,23 +182,17 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         Some(dir) => read_log(dir)?,
         None => Vec::new(),
     };
-    let mut rng = StdRng::seed_from_u64(cfg.train.seed ^ 0xD16_1715);
-    let train = &data.train;
-    let n = cfg.train_size.min(train.images.count);
-    let rare_idx: Vec<usize> = (0..n).filter(|&i| train.labels[i] == cfg.rare).collect();
-    let mut keep_rare = rare_idx.clone();
-    keep_rare.shuffle(&mut rng);
-    keep_rare.truncate((rare_idx.len() as f64 * cfg.retain).round() as usize);
-    let kept: std::collections::HashSet<usize> = keep_rare.iter().copied().collect();
-    let chosen: Vec<usize> = (0..n)
-        .filter(|&i| train.labels[i] != cfg.rare || kept.contains(&i))
-        .collect();
-    let mut images = Vec::with_capacity(chosen.len() * 784);
-    let mut labels = Vec::with_capacity(chosen.len());
-    for &i in &chosen {
-        images.extend(train.images.image(i).iter().map(|&p| f32::from(p) / 255.0));
-        labels.push(train.labels[i]);
-    }
+    let RareSubset {
+        images,
+        labels,
+        rare_kept,
+    } = rare_subset(
+        &data.train,
+        cfg.train_size,
+        cfg.rare,
+        cfg.retain,
+        cfg.train.seed,
+    );
     let t0 = std::time::Instant::now();
     let resume = match &cfg.resume {
         Some(dir) => {
@@ -194,18 +253,29 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     // Score held-out digits with cb-core, from the blob bytes.
     let model = cb_core::Model::from_bytes(&bytes)?;
     let mut scratch = vec![0.0f32; model.scratch_len()];
-    let mut sums = [(0.0f64, 0usize); 10];
+    let mut by_class: Vec<Vec<f64>> = vec![Vec::new(); 10];
     let test = &data.test;
     for i in 0..test.images.count {
         let p = model.posterior(test.images.image(i), &mut scratch)?;
         // labels were checked to be 0-9 on load
-        let s = sums
+        by_class
             .get_mut(usize::from(test.labels[i]))
-            .ok_or(TrainError::Internal("a test label outside 0-9"))?;
-        s.0 += f64::from(p.bonus);
-        s.1 += 1;
+            .ok_or(TrainError::Internal("a test label outside 0-9"))?
+            .push(f64::from(p.bonus));
     }
-    let mean_kl_by_class: Vec<f64> = sums.iter().map(|&(s, c)| s / c.max(1) as f64).collect();
+    let mean_kl_by_class: Vec<f64> = by_class
+        .iter()
+        .map(|v| crate::stats::mean_or_nan(v))
+        .collect();
+    let rare_kl = mean_kl_by_class[usize::from(cfg.rare)];
+    let rare_rank = 1 + mean_kl_by_class.iter().filter(|&&m| m > rare_kl).count();
+    let others: Vec<f64> = by_class
+        .iter()
+        .enumerate()
+        .filter(|(d, _)| *d != usize::from(cfg.rare))
+        .flat_map(|(_, v)| v.iter().copied())
+        .collect();
+    let auroc = crate::stats::auroc(&by_class[usize::from(cfg.rare)], &others);
     let tail = trained.log.len().saturating_sub(20);
     let final_loss = trained.log[tail..]
         .iter()
@@ -215,20 +285,23 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
     let result = DemoResult {
         rare: cfg.rare,
         common: cfg.common,
-        rare_train_images: keep_rare.len(),
-        train_images: chosen.len(),
-        rare_kl: mean_kl_by_class[usize::from(cfg.rare)],
+        rare_train_images: rare_kept,
+        train_images: labels.len(),
+        rare_kl,
         common_kl: mean_kl_by_class[usize::from(cfg.common)],
+        rare_rank,
+        auroc,
         mean_kl_by_class,
         final_loss,
         train_seconds,
     };
     crate::json_file::write_json(&stage.join("result.json"), &result)?;
     crate::atomic_dir::commit(&stage, &cfg.out)?;
-    if result.rare_kl <= result.common_kl {
+    // a NaN AUROC fails too
+    if result.auroc.is_nan() || result.auroc <= cfg.min_auroc {
         return Err(TrainError::CheckFailed(format!(
-            "the rare class {} scored {:.3} nats, not above the common class {} ({:.3})",
-            cfg.rare, result.rare_kl, cfg.common, result.common_kl
+            "the bonus tells the rare digit {} from the others with an AUROC of {:.3}, not above {} (it ranks {} of 10 by mean KL)",
+            cfg.rare, result.auroc, cfg.min_auroc, result.rare_rank
         )));
     }
     Ok(result)

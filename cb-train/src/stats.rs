@@ -105,6 +105,22 @@ pub fn non_increasing(v: &[f64]) -> bool {
     v.windows(2).all(|w| w[1] <= w[0])
 }
 
+/// Area under the ROC curve of a score for telling `positives` from
+/// `negatives`: the probability that a random positive scores above a random
+/// negative, ties counting one half (the Mann-Whitney U statistic over
+/// `|positives| x |negatives|`, from average ranks). 0.5 is chance; NaN when
+/// either side is empty.
+pub fn auroc(positives: &[f64], negatives: &[f64]) -> f64 {
+    let (np, nn) = (positives.len() as f64, negatives.len() as f64);
+    if positives.is_empty() || negatives.is_empty() {
+        return f64::NAN;
+    }
+    let all: Vec<f64> = positives.iter().chain(negatives).copied().collect();
+    let r = ranks(&all);
+    let rank_sum: f64 = r[..positives.len()].iter().sum();
+    (rank_sum - np * (np + 1.0) / 2.0) / (np * nn)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -119,6 +135,16 @@ mod tests {
         assert!((r - 0.9486832980505138).abs() < 1e-12, "{r}");
         assert!(non_increasing(&[3.0, 2.0, 2.0, 1.0]));
         assert!(!non_increasing(&[3.0, 2.0, 2.5]));
+    }
+
+    #[test]
+    fn auroc_counts_pairs_and_halves_ties() {
+        assert_eq!(auroc(&[3.0, 4.0], &[1.0, 2.0]), 1.0);
+        assert_eq!(auroc(&[1.0, 2.0], &[3.0, 4.0]), 0.0);
+        // pairs (2 vs 1) win, (2 vs 3) lose, (3 vs 3) tie, (3 vs 1) win: 2.5 / 4
+        assert_eq!(auroc(&[2.0, 3.0], &[1.0, 3.0]), 0.625);
+        assert_eq!(auroc(&[5.0; 3], &[5.0; 4]), 0.5);
+        assert!(auroc(&[], &[1.0]).is_nan());
     }
 
     #[test]

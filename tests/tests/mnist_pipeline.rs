@@ -59,9 +59,16 @@ fn rare_digit_scores_higher_and_the_checkpoint_reexports_identically() {
             ..TrainConfig::default()
         },
         resume: None,
+        // this test checks the pipeline; the demo's own pass mark is
+        // checked by running the command
+        min_auroc: 0.0,
     };
     let r = run(&cfg).unwrap();
     assert!(r.rare_kl > r.common_kl, "{r:?}");
+    assert!(
+        (1..=10).contains(&r.rare_rank) && (0.0..=1.0).contains(&r.auroc),
+        "{r:?}"
+    );
     println!("rare {:.2} vs common {:.2} nats", r.rare_kl, r.common_kl);
 
     let device = Device::flex();

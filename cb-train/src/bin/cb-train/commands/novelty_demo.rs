@@ -41,6 +41,10 @@ pub struct Args {
     /// settings (e.g. out/novelty-demo/checkpoint) for --epochs more epochs.
     #[arg(long)]
     resume: Option<PathBuf>,
+    /// Fail unless the bonus tells the rare digit's test images from the
+    /// other digits' with an AUROC above this (0.5 is chance).
+    #[arg(long, default_value_t = novelty_demo::DEFAULT_MIN_AUROC)]
+    min_auroc: f64,
 }
 
 /// Train, export, score and print the mean bonus per digit.
@@ -60,6 +64,7 @@ pub fn run(a: Args) -> Result<()> {
             ..TrainConfig::default()
         },
         resume: a.resume,
+        min_auroc: a.min_auroc,
     };
     let r = novelty_demo::run(&cfg)?;
     say!(
@@ -82,7 +87,11 @@ pub fn run(a: Args) -> Result<()> {
         say!("  digit {d}: {kl:.3}{tag}");
     }
     say!(
-        "rare / common = {:.2}: the rare digit scores higher. Results in {}",
+        "rare digit {}: rank {} of 10 by mean KL, AUROC {:.3} against the other digits' test images (pass: above {}); rare / common = {:.2}. Results in {}",
+        a.rare,
+        r.rare_rank,
+        r.auroc,
+        a.min_auroc,
         r.rare_kl / r.common_kl,
         a.out.display()
     );
