@@ -16,6 +16,7 @@ pub mod export;
 pub mod inspect;
 pub mod json_file;
 pub mod loss;
+pub mod marginal;
 pub mod method;
 pub mod model;
 pub mod novelty;

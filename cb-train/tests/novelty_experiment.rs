@@ -39,6 +39,7 @@ fn tiny(dataset: &str) -> NoveltyConfig {
         per_class: 0,
         epochs: 1,
         batch_size: 32,
+        heldout_classes: vec![7],
         ..NoveltyConfig::quick(dataset)
     }
 }
@@ -67,11 +68,24 @@ fn the_experiment_runs_resumes_and_reports() {
     }
     assert_eq!(first.fig3.len(), 1);
     assert_eq!(first.fig3[0].mean_kl.len(), 2);
+    // never-seen class 7: every method has an AUROC over its one class
+    assert_eq!(first.heldout.len(), 4);
+    for h in &first.heldout {
+        assert_eq!(h.classes, 1, "{h:?}");
+        assert!((0.0..=1.0).contains(&h.mean), "{h:?}");
+    }
+    let held: cb_train::novelty::heldout::HeldoutCell = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("heldout/heldout_c7_s0.json")).unwrap(),
+    )
+    .unwrap();
+    // trained on the nine other classes only
+    assert_eq!(held.train_images, 9 * 30);
     for f in [
         "report.md",
         "table1.csv",
         "fig4.csv",
         "cells.csv",
+        "heldout.csv",
         "summary.json",
         "fig3.png",
         "fig4_box.png",

@@ -30,8 +30,12 @@ pub struct NoveltyConfig {
     pub seeds: Vec<u64>,
     /// Distraction types of Fig. 4.
     pub distractions: Vec<Distraction>,
-    /// Methods of Fig. 4.
+    /// Methods of Fig. 4 and of the never-seen classes.
     pub methods: Vec<Method>,
+    /// Classes held out whole (retention 0), one at a time, for the
+    /// never-seen-class AUROC ([`crate::novelty::heldout`]).
+    #[serde(default)]
+    pub heldout_classes: Vec<u8>,
     /// Training images drawn per class before the target is thinned (0 = all).
     pub per_class: usize,
     /// Passes over the training set.
@@ -51,8 +55,6 @@ pub struct NoveltyConfig {
 impl NoveltyConfig {
     /// Quick mode: a 5 x 5 grid (0.1, 0.3, ..., 0.9), two Fig. 3 classes, one
     /// Fig. 4 class, one seed, 500 training images per class, 10 epochs.
-    /// (4 epochs left CB's Fig. 3 curves flat or rising in a trial run on
-    /// MNIST; 10 made digit 7's fall monotonically.)
     pub fn quick(dataset: &str) -> Self {
         let odd = vec![0.1, 0.3, 0.5, 0.7, 0.9];
         Self {
@@ -64,6 +66,7 @@ impl NoveltyConfig {
             seeds: vec![0],
             distractions: Distraction::ALL.to_vec(),
             methods: Method::STATIC.to_vec(),
+            heldout_classes: (0..10).collect(),
             per_class: 500,
             epochs: 10,
             batch_size: 64,
@@ -106,6 +109,7 @@ impl NoveltyConfig {
             .fig3_targets
             .iter()
             .chain(&self.fig4_targets)
+            .chain(&self.heldout_classes)
             .any(|&t| t > 9)
         {
             return Err(TrainError::Config("target classes must be 0-9".into()));

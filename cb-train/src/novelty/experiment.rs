@@ -25,6 +25,7 @@ pub use crate::novelty::cells::{CellResult, MethodScore, logged_runs};
 use crate::novelty::cells::{log_invocation, read_cell};
 pub use crate::novelty::config::{Method, NoveltyConfig, Unit};
 use crate::novelty::distraction::{self, DonorPool, Geometry};
+use crate::novelty::heldout;
 use crate::novelty::report;
 use crate::novelty::rnd;
 use crate::novelty::simhash::SimHash;
@@ -59,10 +60,15 @@ impl Prepared {
             geometry: g,
         })
     }
+
+    /// Every test image (on the trainer's [0, 1] scale) and its label.
+    pub fn test_set_all(&self) -> (&[f32], &[u8]) {
+        (&self.test, &self.test_labels)
+    }
 }
 
 /// Build a unit's training set: `(images, labels, target count, distracted)`.
-fn training_set(
+pub(crate) fn training_set(
     cfg: &NoveltyConfig,
     data: &Prepared,
     unit: &Unit,
@@ -152,7 +158,7 @@ fn preprocess(clip: f32) -> Preprocess {
 }
 
 /// Train `method` on a training set and score the test images.
-fn score(
+pub(crate) fn score(
     cfg: &NoveltyConfig,
     method: Method,
     unit: &Unit,
@@ -267,6 +273,50 @@ pub fn run_unit(
     })
 }
 
+/// Run the missing never-seen-class cells ([`heldout`]) and return all of
+/// them.
+fn run_heldout(
+    cfg: &NoveltyConfig,
+    data: &Prepared,
+    opts: &RunOptions,
+) -> Result<Vec<heldout::HeldoutCell>, TrainError> {
+    let dir = opts.out.join("heldout");
+    std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
+    let path = |c: u8, s: u64| dir.join(format!("{}.json", heldout::key(c, s)));
+    let read = |p: &std::path::Path| -> Option<heldout::HeldoutCell> {
+        serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok()
+    };
+    let all: Vec<(u8, u64)> = cfg
+        .seeds
+        .iter()
+        .flat_map(|&s| cfg.heldout_classes.iter().map(move |&c| (c, s)))
+        .collect();
+    let pending: Vec<(u8, u64)> = all
+        .iter()
+        .filter(|(c, s)| read(&path(*c, *s)).is_none())
+        .copied()
+        .collect();
+    let bar = crate::progress::bar(
+        opts.progress && !pending.is_empty(),
+        pending.len() as u64,
+        &format!("{} never-seen", cfg.dataset),
+        "classes",
+    )?;
+    crate::workers::for_each(pending.len(), opts.jobs, |i| {
+        let (c, s) = pending[i];
+        let cell = heldout::run_cell(cfg, data, c, s)?;
+        write_json(&path(c, s), &cell)?;
+        bar.inc(1);
+        Ok::<(), TrainError>(())
+    })
+    .inspect_err(|_| bar.finish_and_clear())?;
+    bar.finish_and_clear();
+    Ok(all
+        .iter()
+        .filter_map(|(c, s)| read(&path(*c, *s)))
+        .collect())
+}
+
 /// Where and how to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -328,9 +378,17 @@ pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<summary::Summary, T
     if !pending.is_empty() {
         log_invocation(&opts.out, pending.len(), run_seconds, opts.jobs)?;
     }
+    let heldout = run_heldout(cfg, &data, opts)?;
     let results: BTreeMap<String, CellResult> = units
         .iter()
         .filter_map(|u| read_cell(&cells.join(format!("{}.json", u.key()))).map(|r| (u.key(), r)))
         .collect();
-    report::write_all(cfg, &results, &opts.out, run_seconds, pending.len())
+    report::write_all(
+        cfg,
+        &results,
+        &heldout,
+        &opts.out,
+        run_seconds,
+        pending.len(),
+    )
 }

@@ -6,6 +6,8 @@ pub mod cells;
 pub mod config;
 pub mod distraction;
 pub mod experiment;
+pub mod heldout;
+pub mod probe;
 pub mod report;
 pub mod rnd;
 pub mod sdr;

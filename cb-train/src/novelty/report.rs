@@ -9,6 +9,7 @@ use std::path::Path;
 use crate::error::TrainError;
 use crate::novelty::cells::CellResult;
 use crate::novelty::config::NoveltyConfig;
+use crate::novelty::heldout::{self, HeldoutCell};
 use crate::novelty::summary::{Summary, complete, fig3_curves, heat_map, table1_entry};
 use crate::plot::{self, HeatMap, Series};
 
@@ -37,6 +38,7 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
 pub fn write_all(
     cfg: &NoveltyConfig,
     results: &BTreeMap<String, CellResult>,
+    heldout: &[HeldoutCell],
     out: &Path,
     run_seconds: f64,
     cells_run_now: usize,
@@ -213,10 +215,60 @@ pub fn write_all(
         logged_wall_seconds: crate::novelty::cells::logged_runs(out).1,
         fig3,
         table1,
+        heldout: heldout::summarise(cfg, heldout),
     };
+    write_heldout_csv(&out.join("heldout.csv"), heldout)?;
     crate::json_file::write_file(&out.join("report.md"), markdown(cfg, &summary).as_bytes())?;
     crate::json_file::write_json(&out.join("summary.json"), &summary)?;
     Ok(summary)
+}
+
+/// `heldout.csv`: one row per held-out class, seed and method.
+fn write_heldout_csv(path: &Path, cells: &[HeldoutCell]) -> Result<(), TrainError> {
+    let mut w = crate::json_file::csv_buffer();
+    w.write_record([
+        "class",
+        "seed",
+        "method",
+        "auroc",
+        "mean_heldout",
+        "mean_others",
+        "seconds",
+    ])
+    .map_err(csv_err(path))?;
+    for c in cells {
+        for s in &c.scores {
+            w.write_record([
+                c.class.to_string(),
+                c.seed.to_string(),
+                s.method.label().to_string(),
+                format!("{:.4}", s.auroc),
+                format!("{:.6}", s.mean_heldout),
+                format!("{:.6}", s.mean_others),
+                format!("{:.2}", s.seconds),
+            ])
+            .map_err(csv_err(path))?;
+        }
+    }
+    crate::json_file::write_csv(path, w)
+}
+
+/// The never-seen-class table: AUROC per method, mean +- sd over classes.
+pub fn heldout_markdown(s: &Summary) -> String {
+    let mut t = String::from(
+        "| method | never-seen classes: AUROC (mean ± sd over classes) | classes |\n| --- | ---: | ---: |\n",
+    );
+    for h in &s.heldout {
+        let _ = writeln!(
+            t,
+            "| {} | {:.3} ± {:.3} | {} |",
+            h.method.label(),
+            h.mean,
+            h.sd,
+            h.classes
+        );
+    }
+    t
 }
 
 /// Table 1 as a markdown table: measured SDR (row Spearman) beside the paper's.
@@ -322,6 +374,14 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
             if c.non_increasing { "yes" } else { "no" }
         );
     }
-    md.push_str("\nFigures: `fig3.png`, `fig4_<distraction>.png`; data: `cells.csv`, `fig4.csv`, `table1.csv`, `summary.json`.\n");
+    if !s.heldout.is_empty() {
+        let _ = writeln!(
+            md,
+            "\n## Never-seen classes\n\nEach class of {:?} held out whole (retention 0), one at a time: every method trains on the other nine and scores the whole test set; AUROC of its bonus for the held-out class's test images against the other classes' (0.5 = chance), averaged over seeds per class, then mean ± sd over classes.\n",
+            cfg.heldout_classes
+        );
+        md.push_str(&heldout_markdown(s));
+    }
+    md.push_str("\nFigures: `fig3.png`, `fig4_<distraction>.png`; data: `cells.csv`, `fig4.csv`, `table1.csv`, `heldout.csv`, `summary.json`.\n");
     md
 }

@@ -61,6 +61,8 @@ pub struct Summary {
     pub fig3: Vec<Fig3Curve>,
     /// Table 1.
     pub table1: Vec<Table1Entry>,
+    /// Never-seen classes: AUROC per method over the held-out classes.
+    pub heldout: Vec<crate::novelty::heldout::HeldoutSummary>,
 }
 
 /// The paper's Table 1 (SDR; box, noise, object).

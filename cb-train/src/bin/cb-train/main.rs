@@ -9,7 +9,7 @@ mod commands;
 
 use clap::{Parser, Subcommand};
 
-use commands::{bench, data, export, inspect, novelty, novelty_demo, treasure_hunt};
+use commands::{bench, data, export, inspect, novelty, novelty_demo, novelty_probe, treasure_hunt};
 
 #[derive(Parser)]
 #[command(
@@ -26,6 +26,11 @@ enum Command {
     /// Train CB on MNIST with one digit made rare, export the compressor, and
     /// check with cb-core that held-out rare digits get a higher bonus.
     NoveltyDemo(novelty_demo::Args),
+    /// Why the bonus does or does not track rarity: the demo's setting over
+    /// a grid of training settings and seeds, each run's posterior read as
+    /// CB's KL, its mu and sigma parts, CB-noKL's sigma sum and the KL to a
+    /// learned marginal; rank and AUROC of the rare digit per reading.
+    NoveltyProbe(novelty_probe::Args),
     /// Export a checkpoint's network as a cb-core blob, f32 or int8
     /// (post-training quantisation calibrated on training images, with an
     /// accuracy report on held-out images written beside the blob).
@@ -36,8 +41,9 @@ enum Command {
     /// Print a blob's architecture and sizes, and check that cb-core loads it.
     Inspect(inspect::Args),
     /// The static novelty experiment of the paper's Section 5.1: Fig. 3, the
-    /// Fig. 4 heat maps and Table 1 (SDR) for CB, CB-noKL, RND and SimHash.
-    /// Finished cells are kept under --out and skipped by a rerun.
+    /// Fig. 4 heat maps and Table 1 (SDR) for CB, CB-noKL, RND and SimHash,
+    /// and the AUROC on never-seen classes. Finished cells are kept under
+    /// --out and skipped by a rerun.
     Novelty(novelty::Args),
     /// The Treasure Hunt experiment of the paper's Section 5.2 (Fig. 5): PPO
     /// with each exploration method under both distraction onsets. Finished
@@ -58,6 +64,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let result = match Cli::parse().command {
         Command::NoveltyDemo(a) => novelty_demo::run(a),
+        Command::NoveltyProbe(a) => novelty_probe::run(a),
         Command::Export(a) => export::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Inspect(a) => inspect::run(a),

@@ -7,6 +7,7 @@ pub mod export;
 pub mod inspect;
 pub mod novelty;
 pub mod novelty_demo;
+pub mod novelty_probe;
 pub mod treasure_hunt;
 
 use anyhow::Result;

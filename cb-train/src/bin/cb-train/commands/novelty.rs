@@ -53,6 +53,10 @@ pub struct Args {
     /// runs Fig. 3 only.
     #[arg(long, value_delimiter = ',')]
     distractions: Option<Vec<String>>,
+    /// Override: classes held out whole for the never-seen-class AUROC,
+    /// comma-separated; `none` skips it.
+    #[arg(long, value_delimiter = ',')]
+    heldout_classes: Option<Vec<String>>,
 }
 
 /// The experiment's settings: the mode's, then each override.
@@ -83,6 +87,16 @@ fn config(a: &Args) -> Result<NoveltyConfig> {
             .filter(|s| s.as_str() != "none")
             .map(|s| s.parse())
             .collect::<Result<_, cb_train::TrainError>>()?;
+    }
+    if let Some(h) = &a.heldout_classes {
+        cfg.heldout_classes = h
+            .iter()
+            .filter(|s| s.as_str() != "none")
+            .map(|s| {
+                s.parse::<u8>()
+                    .map_err(|_| anyhow::anyhow!("--heldout-classes {s:?}: not a class 0-9"))
+            })
+            .collect::<Result<_>>()?;
     }
     Ok(cfg)
 }
@@ -130,6 +144,9 @@ pub fn run(a: Args) -> Result<()> {
             c.spearman,
             c.non_increasing
         );
+    }
+    if !s.heldout.is_empty() {
+        crate::output::say_raw(&cb_train::novelty::report::heldout_markdown(&s))?;
     }
     say!("report: {}", opts.out.join("report.md").display());
     Ok(())
