@@ -13,133 +13,18 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
-use cb_core::blob::Preprocess;
-use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng, rngs::StdRng};
-
-use crate::data::idx::{self, Dataset};
+use crate::data::idx;
 use crate::error::TrainError;
-use crate::export;
 use crate::json_file::write_json;
 pub use crate::novelty::cells::{CellResult, MethodScore, logged_runs};
 use crate::novelty::cells::{log_invocation, read_cell};
 pub use crate::novelty::config::{Method, NoveltyConfig, Unit};
-use crate::novelty::distraction::{self, DonorPool, Geometry};
+pub use crate::novelty::data::Prepared;
+use crate::novelty::data::{test_set, training_set};
 use crate::novelty::heldout;
 use crate::novelty::report;
-use crate::novelty::rnd;
-use crate::novelty::simhash::SimHash;
+use crate::novelty::scoring::score;
 use crate::novelty::summary;
-use crate::novelty_demo::mnist_compressor;
-use crate::train;
-
-/// Data converted once for all units: pixels in [0, 1].
-pub struct Prepared {
-    train: Vec<f32>,
-    train_labels: Vec<u8>,
-    test: Vec<f32>,
-    test_labels: Vec<u8>,
-    geometry: Geometry,
-}
-
-impl Prepared {
-    /// Convert a loaded data set (from `dir`; its labels were checked on
-    /// load).
-    pub fn new(data: &Dataset, dir: &std::path::Path) -> Result<Self, TrainError> {
-        data.require_image_size(28, 28, dir)?;
-        let g = Geometry {
-            height: 28,
-            width: 28,
-        };
-        let f = |p: &[u8]| p.iter().map(|&v| f32::from(v) / 255.0).collect::<Vec<_>>();
-        Ok(Self {
-            train: f(&data.train.images.pixels),
-            train_labels: data.train.labels.clone(),
-            test: f(&data.test.images.pixels),
-            test_labels: data.test.labels.clone(),
-            geometry: g,
-        })
-    }
-
-    /// Every test image (on the trainer's [0, 1] scale) and its label.
-    pub fn test_set_all(&self) -> (&[f32], &[u8]) {
-        (&self.test, &self.test_labels)
-    }
-}
-
-/// Build a unit's training set: `(images, labels, target count, distracted)`.
-pub(crate) fn training_set(
-    cfg: &NoveltyConfig,
-    data: &Prepared,
-    unit: &Unit,
-) -> Result<(Vec<f32>, Vec<u8>, usize, usize), TrainError> {
-    let len = data.geometry.len();
-    // The per-class subsample depends only on the seed, and the kept target
-    // images of a smaller p_t are a subset of those of a larger one, so cells
-    // of one seed differ only in what they vary.
-    let mut pick = StdRng::seed_from_u64(unit.seed ^ 0x5EED_0001);
-    let mut chosen = Vec::new();
-    let mut target_count = 0;
-    for class in 0..10u8 {
-        let mut idx: Vec<usize> = (0..data.train_labels.len())
-            .filter(|&i| data.train_labels[i] == class)
-            .collect();
-        idx.shuffle(&mut pick);
-        if cfg.per_class > 0 {
-            idx.truncate(cfg.per_class);
-        }
-        if class == unit.target {
-            idx.truncate((idx.len() as f64 * unit.p_t).round() as usize);
-            target_count = idx.len();
-        }
-        chosen.extend(idx);
-    }
-    chosen.sort_unstable();
-    let mut images = Vec::with_capacity(chosen.len() * len);
-    let mut labels = Vec::with_capacity(chosen.len());
-    for &i in &chosen {
-        images.extend_from_slice(&data.train[i * len..(i + 1) * len]);
-        labels.push(data.train_labels[i]);
-    }
-    let mut distracted = 0;
-    if let Some(kind) = unit.distraction {
-        let clean = images.clone();
-        let pool = DonorPool::new(&clean, &labels, data.geometry)?;
-        let mut rng = unit.stream(1);
-        for (img, &label) in images.chunks_exact_mut(len).zip(&labels) {
-            if rng.random_bool(unit.p_d) {
-                distraction::apply(kind, img, label, &pool, &mut rng)?;
-                distracted += 1;
-            }
-        }
-    }
-    Ok((images, labels, target_count, distracted))
-}
-
-/// The held-out test images of the target class, all corrupted for Fig. 4.
-fn test_set(data: &Prepared, unit: &Unit) -> Result<Vec<f32>, TrainError> {
-    let len = data.geometry.len();
-    let mut out = Vec::new();
-    for (i, &l) in data.test_labels.iter().enumerate() {
-        if l == unit.target {
-            out.extend_from_slice(&data.test[i * len..(i + 1) * len]);
-        }
-    }
-    if let Some(kind) = unit.distraction {
-        let pool = DonorPool::new(&data.test, &data.test_labels, data.geometry)?;
-        let mut rng = unit.stream(2);
-        for img in out.chunks_exact_mut(len) {
-            distraction::apply(kind, img, unit.target, &pool, &mut rng)?;
-        }
-    }
-    if out.is_empty() {
-        return Err(TrainError::MissingData(format!(
-            "no test images of class {}",
-            unit.target
-        )));
-    }
-    Ok(out)
-}
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
     let n = v.len().max(1) as f64;
@@ -148,86 +33,6 @@ fn mean_std(v: &[f64]) -> (f64, f64) {
         m,
         (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt(),
     )
-}
-
-fn preprocess(clip: f32) -> Preprocess {
-    Preprocess {
-        clip,
-        ..Preprocess::default()
-    }
-}
-
-/// Train `method` on a training set and score the test images.
-pub(crate) fn score(
-    cfg: &NoveltyConfig,
-    method: Method,
-    unit: &Unit,
-    train_set: (&[f32], &[u8]),
-    test: &[f32],
-) -> Result<Vec<f64>, TrainError> {
-    let (images, labels) = train_set;
-    let arch = mnist_compressor();
-    let len = 28 * 28;
-    match method {
-        Method::Cb | Method::CbNoKl => {
-            let beta = if method == Method::Cb { cfg.beta } else { 0.0 };
-            let trained = train::train_classifier(
-                &arch,
-                images,
-                labels,
-                10,
-                &cfg.train_config(beta, unit.seed),
-            )?;
-            let bytes =
-                export::to_blob(&trained.net, &trained.stats, preprocess(cfg.clip))?.to_bytes()?;
-            let model = cb_core::Model::from_bytes(&bytes)?;
-            let mut scratch = vec![0.0f32; model.scratch_len()];
-            test.chunks_exact(len)
-                .map(|x| {
-                    let p = model.posterior(x, &mut scratch)?;
-                    Ok(f64::from(if method == Method::Cb {
-                        p.bonus
-                    } else {
-                        p.sigma_sum()
-                    }))
-                })
-                .collect()
-        }
-        Method::Rnd => {
-            let trained = rnd::train_rnd(&arch, images, &cfg.train_config(0.0, unit.seed))?;
-            let pre = preprocess(cfg.clip);
-            let pb = export::to_blob(&trained.predictor, &trained.stats, pre)?.to_bytes()?;
-            let tb = export::to_blob(&trained.target, &trained.stats, pre)?.to_bytes()?;
-            let (pm, tm) = (
-                cb_core::Model::from_bytes(&pb)?,
-                cb_core::Model::from_bytes(&tb)?,
-            );
-            let mut ps = vec![0.0f32; pm.scratch_len()];
-            let mut ts = vec![0.0f32; tm.scratch_len()];
-            test.chunks_exact(len)
-                .map(|x| {
-                    let p = pm.infer(x, &mut ps)?.values;
-                    let t = tm.infer(x, &mut ts)?.values;
-                    let (p, t) = p
-                        .zip(t)
-                        .ok_or(TrainError::Internal("RND blob without values"))?;
-                    let se: f64 = p.iter().zip(t).map(|(a, b)| f64::from(a - b).powi(2)).sum();
-                    Ok(se / p.len() as f64)
-                })
-                .collect()
-        }
-        Method::Dynamics | Method::None => Err(TrainError::Config(format!(
-            "{} is not a static novelty measure",
-            method.label()
-        ))),
-        Method::SimHash => {
-            let mut h = SimHash::new(cfg.simhash, 28, 28, unit.seed ^ 0x51A4)?;
-            for x in images.chunks_exact(len) {
-                h.observe(x)?;
-            }
-            test.chunks_exact(len).map(|x| h.bonus(x)).collect()
-        }
-    }
 }
 
 /// Run one unit.
@@ -267,7 +72,7 @@ pub fn run_unit(
         train_images: labels.len(),
         target_train_images,
         distracted_train_images: distracted,
-        test_images: test.len() / data.geometry.len(),
+        test_images: test.len() / data.image_len(),
         scores,
         seconds: t0.elapsed().as_secs_f64(),
     })

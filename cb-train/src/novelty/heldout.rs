@@ -9,7 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
 use crate::novelty::config::{Method, NoveltyConfig, Unit};
-use crate::novelty::experiment::{Prepared, score, training_set};
+use crate::novelty::data::{Prepared, training_set};
+use crate::novelty::scoring::score;
 use crate::stats::auroc;
 
 /// One method's result on one held-out class.

@@ -4,12 +4,15 @@
 
 pub mod cells;
 pub mod config;
+pub mod data;
 pub mod distraction;
 pub mod experiment;
 pub mod heldout;
 pub mod probe;
+pub mod probe_report;
 pub mod report;
 pub mod rnd;
+pub mod scoring;
 pub mod sdr;
 pub mod simhash;
 pub mod summary;

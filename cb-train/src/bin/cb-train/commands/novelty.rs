@@ -46,9 +46,10 @@ pub struct Args {
     /// Override: seeds, comma-separated.
     #[arg(long, value_delimiter = ',')]
     seeds: Option<Vec<u64>>,
-    /// Override: target classes of both figures, comma-separated.
+    /// Override: target classes of both figures, comma-separated; `none`
+    /// runs neither figure (only the never-seen classes).
     #[arg(long, value_delimiter = ',')]
-    targets: Option<Vec<u8>>,
+    targets: Option<Vec<String>>,
     /// Override: distractions (box, noise, object), comma-separated; `none`
     /// runs Fig. 3 only.
     #[arg(long, value_delimiter = ',')]
@@ -78,8 +79,9 @@ fn config(a: &Args) -> Result<NoveltyConfig> {
         cfg.seeds = s.clone();
     }
     if let Some(t) = &a.targets {
+        let t = classes("--targets", t)?;
         cfg.fig3_targets = t.clone();
-        cfg.fig4_targets = t.clone();
+        cfg.fig4_targets = t;
     }
     if let Some(d) = &a.distractions {
         cfg.distractions = d
@@ -89,16 +91,21 @@ fn config(a: &Args) -> Result<NoveltyConfig> {
             .collect::<Result<_, cb_train::TrainError>>()?;
     }
     if let Some(h) = &a.heldout_classes {
-        cfg.heldout_classes = h
-            .iter()
-            .filter(|s| s.as_str() != "none")
-            .map(|s| {
-                s.parse::<u8>()
-                    .map_err(|_| anyhow::anyhow!("--heldout-classes {s:?}: not a class 0-9"))
-            })
-            .collect::<Result<_>>()?;
+        cfg.heldout_classes = classes("--heldout-classes", h)?;
     }
     Ok(cfg)
+}
+
+/// Class numbers from a flag's values; `none` stands for no class.
+fn classes(flag: &str, values: &[String]) -> Result<Vec<u8>> {
+    values
+        .iter()
+        .filter(|s| s.as_str() != "none")
+        .map(|s| {
+            s.parse::<u8>()
+                .map_err(|_| anyhow::anyhow!("{flag} {s:?}: not a class 0-9"))
+        })
+        .collect()
 }
 
 /// Run the missing cells, write the report and print Table 1 and Fig. 3.

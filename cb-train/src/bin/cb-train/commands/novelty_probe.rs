@@ -62,7 +62,10 @@ pub fn run(a: Args) -> Result<()> {
         progress: true,
     };
     let runs = probe::run(&cfg)?;
-    crate::output::say_raw(&probe::summary_markdown(&cfg, &runs))?;
+    cb_train::novelty::probe_report::write_outputs(&cfg, &runs)?;
+    crate::output::say_raw(&cb_train::novelty::probe_report::summary_markdown(
+        &cfg, &runs,
+    ))?;
     say!(
         "{} runs; readings: {}; written: {}",
         runs.len(),
