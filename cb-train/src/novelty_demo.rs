@@ -42,6 +42,17 @@ pub struct DemoConfig {
 /// The demo's pass mark: an AUROC above chance.
 pub const DEFAULT_MIN_AUROC: f64 = 0.5;
 
+/// The demo's KL weight: 1e-2, which with [`DEFAULT_EPOCHS`] ranked the rare
+/// digit first in 3 of 3 seeds (AUROC 0.833 +- 0.007) where the authors'
+/// 1e-3 at 3 epochs ranked it 3rd-4th (0.585 +- 0.024); see
+/// `docs/results/novelty-cause.md`.
+pub const DEFAULT_BETA: f64 = 1e-2;
+
+/// The demo's epochs: 30, enough for the codes' second moment to come
+/// close to its optimum of 1 (1.12 at beta 1e-2; 3.5 after 3 epochs at
+/// 1e-3).
+pub const DEFAULT_EPOCHS: usize = 30;
+
 /// What the demo measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct DemoResult {

@@ -29,10 +29,10 @@ pub struct Args {
     #[arg(long, default_value_t = 20000)]
     train_size: usize,
     /// Passes over the training images.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = novelty_demo::DEFAULT_EPOCHS)]
     epochs: usize,
     /// KL weight beta.
-    #[arg(long, default_value_t = cb_train::loss::DEFAULT_BETA)]
+    #[arg(long, default_value_t = novelty_demo::DEFAULT_BETA)]
     beta: f64,
     /// Random seed.
     #[arg(long, default_value_t = 0)]
