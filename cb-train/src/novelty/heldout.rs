@@ -121,8 +121,11 @@ pub struct HeldoutSummary {
     pub classes: usize,
 }
 
-/// The per-method summary of `cells`.
+/// The per-method summary of `cells` (empty when no class is held out).
 pub fn summarise(cfg: &NoveltyConfig, cells: &[HeldoutCell]) -> Vec<HeldoutSummary> {
+    if cfg.heldout_classes.is_empty() {
+        return Vec::new();
+    }
     cfg.methods
         .iter()
         .map(|&m| {
@@ -148,4 +151,46 @@ pub fn summarise(cfg: &NoveltyConfig, cells: &[HeldoutCell]) -> Vec<HeldoutSumma
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cell(class: u8, seed: u64, auroc: f64) -> HeldoutCell {
+        HeldoutCell {
+            class,
+            seed,
+            train_images: 0,
+            scores: vec![HeldoutScore {
+                method: Method::Cb,
+                auroc,
+                mean_heldout: 0.0,
+                mean_others: 0.0,
+                seconds: 0.0,
+            }],
+        }
+    }
+
+    #[test]
+    fn classes_are_averaged_over_seeds_then_summarised() {
+        let cfg = NoveltyConfig {
+            methods: vec![Method::Cb],
+            heldout_classes: vec![1, 2],
+            ..NoveltyConfig::quick("mnist")
+        };
+        // class 1: seeds 0.6 and 0.8 -> 0.7; class 2: 0.9
+        let cells = [cell(1, 0, 0.6), cell(1, 1, 0.8), cell(2, 0, 0.9)];
+        let s = summarise(&cfg, &cells);
+        assert_eq!(s.len(), 1);
+        assert_eq!(s[0].classes, 2);
+        assert!((s[0].mean - 0.8).abs() < 1e-6, "{s:?}");
+        assert!((s[0].sd - 0.02f64.sqrt()).abs() < 1e-6, "{s:?}");
+        // nothing held out: no table at all
+        let none = NoveltyConfig {
+            heldout_classes: Vec::new(),
+            ..cfg
+        };
+        assert!(summarise(&none, &cells).is_empty());
+    }
 }
