@@ -64,6 +64,10 @@ fn the_experiment_runs_resumes_and_reports() {
         let s = e.sdr.expect("complete heat map");
         assert!(s.signal.is_finite() && s.distraction.is_finite(), "{e:?}");
         assert!(s.sdr >= 0.0, "{e:?}");
+        assert_eq!(s.signed.abs(), s.sdr, "{e:?}");
+        let n = e.null.expect("a null distribution of a complete map");
+        assert_eq!(n.shuffles, 1000);
+        assert!(n.p_value > 0.0 && n.p_value <= 1.0, "{n:?}");
         assert!(e.paper.is_some());
     }
     assert_eq!(first.fig3.len(), 1);

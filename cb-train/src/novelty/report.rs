@@ -182,6 +182,10 @@ pub fn write_all(
         "distraction_sd",
         "sdr",
         "row_spearman",
+        "signed_sdr",
+        "null_median",
+        "null_p95",
+        "null_p_value",
         "map_mean",
         "signal_over_mean",
         "paper_sdr",
@@ -197,6 +201,10 @@ pub fn write_all(
             fmt_opt(s.map(|s| s.distraction), 6),
             fmt_opt(s.map(|s| s.sdr), 4),
             fmt_opt(s.map(|s| s.row_spearman), 4),
+            fmt_opt(s.map(|s| s.signed), 4),
+            fmt_opt(e.null.map(|n| n.median), 4),
+            fmt_opt(e.null.map(|n| n.p95), 4),
+            fmt_opt(e.null.map(|n| n.p_value), 4),
             fmt_opt(s.map(|s| s.mean), 6),
             fmt_opt(s.map(|s| s.signal / s.mean), 4),
             fmt_opt(e.paper, 2),
@@ -276,7 +284,7 @@ pub fn table1_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
     let mut t = String::new();
     let _ = write!(t, "| {} | ", cfg.dataset);
     for d in &cfg.distractions {
-        let _ = write!(t, "{} SDR (row rho) | paper | ", d.name());
+        let _ = write!(t, "{} signed SDR (shuffled p95; p) | paper | ", d.name());
     }
     t.push('\n');
     t.push_str("| --- |");
@@ -291,9 +299,12 @@ pub fn table1_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
                 .table1
                 .iter()
                 .find(|e| e.method == m && e.distraction == d);
-            let measured = match e.and_then(|e| e.sdr) {
-                Some(r) => format!("{:.2} ({:+.2})", r.sdr, r.row_spearman),
-                None => "-".into(),
+            let measured = match (e.and_then(|e| e.sdr), e.and_then(|e| e.null)) {
+                (Some(r), Some(n)) => {
+                    format!("{:+.2} ({:.2}; {:.3})", r.signed, n.p95, n.p_value)
+                }
+                (Some(r), None) => format!("{:+.2}", r.signed),
+                _ => "-".into(),
             };
             let _ = write!(t, " {measured} | {} |", fmt_opt(e.and_then(|e| e.paper), 2));
         }
@@ -344,10 +355,12 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
     md.push_str("## Table 1: Signal-to-Distraction Ratio\n\n");
     md.push_str(
         "SDR = S / D with S the standard deviation over p_t of the row means and D the mean over \
-         p_t of the standard deviation over p_d (see `cb-train/src/novelty/sdr.rs`); in brackets \
-         the Spearman correlation of the row means with p_t (negative = novelty falls as the \
-         target becomes common). The paper's formula is unpublished, so its numbers are a \
-         reference for the ordering, not for the values. `table1.csv` also gives S / mean of \
+         p_t of the standard deviation over p_d (see `cb-train/src/novelty/sdr.rs`), signed: \
+         positive when the row means fall as the target becomes common, negative when they \
+         rise. In brackets, the 95th percentile of the signed SDR of the same map with its \
+         cells shuffled (1,000 shuffles: what the same values score with no structure) and the \
+         permutation p-value; `table1.csv` also has the unsigned SDR and the row Spearman. The paper's formula is unpublished, so its numbers are a \
+         reference for the ordering, not for the values. `table1.csv` gives S / mean of \
          the map: the SDR is scale-free, so a nearly constant map (S / mean near 0) can still \
          score high.\n\n",
     );

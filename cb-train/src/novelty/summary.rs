@@ -36,6 +36,8 @@ pub struct Table1Entry {
     pub distraction: Distraction,
     /// SDR of the heat map (`None` if the map is incomplete).
     pub sdr: Option<SdrReport>,
+    /// Where its signed SDR stands among the map's shuffled cells.
+    pub null: Option<sdr::NullSdr>,
     /// The paper's SDR for this cell, where it reports one.
     pub paper: Option<f64>,
 }
@@ -148,6 +150,12 @@ pub fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) 
         .collect()
 }
 
+/// Shuffles of each heat map's cells in its null distribution.
+pub const NULL_SHUFFLES: usize = 1000;
+
+/// Seed of those shuffles (the same for every map, so reruns agree).
+const NULL_SEED: u64 = 0x5D12_0001;
+
 /// The Table 1 entry of `method` under `d` (its SDR where the heat map is
 /// complete).
 pub fn table1_entry(
@@ -161,6 +169,9 @@ pub fn table1_entry(
         method,
         distraction: d,
         sdr: full.as_ref().and_then(|g| sdr::sdr(g, &cfg.p_t)),
+        null: full
+            .as_ref()
+            .and_then(|g| sdr::null_distribution(g, &cfg.p_t, NULL_SHUFFLES, NULL_SEED)),
         paper: paper_sdr(&cfg.dataset, method, d),
     }
 }
