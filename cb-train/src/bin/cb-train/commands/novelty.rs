@@ -138,7 +138,9 @@ pub fn run(a: Args) -> Result<()> {
         s.cells_run_now,
         s.run_seconds
     );
-    crate::output::say_raw(&cb_train::novelty::report::table1_markdown(&cfg, &s))?;
+    if !s.table1.is_empty() {
+        crate::output::say_raw(&cb_train::novelty::report::table1_markdown(&cfg, &s))?;
+    }
     for c in &s.fig3 {
         say!(
             "Fig. 3 class {}: KL {:?} over p_t {:?}; Spearman {:.2}, non-increasing: {}",
