@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use serde::Serialize;
+use serde::de::DeserializeOwned;
 
 use crate::error::TrainError;
 
@@ -18,6 +19,13 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), TrainError>
     let text = serde_json::to_string_pretty(value)
         .map_err(|_| TrainError::Internal("serialising a result"))?;
     write_file(path, (text + "\n").as_bytes())
+}
+
+/// A finished result written by [`write_json`], if `path` holds one that
+/// parses: a missing or unreadable file is `None`, a result still to compute
+/// (how every resumable store decides what to skip).
+pub fn read_finished<T: DeserializeOwned>(path: &Path) -> Option<T> {
+    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
 }
 
 /// A CSV writer into memory, to be written with [`write_csv`].

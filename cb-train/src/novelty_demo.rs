@@ -274,19 +274,13 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
             .ok_or(TrainError::Internal("a test label outside 0-9"))?
             .push(f64::from(p.bonus));
     }
-    let mean_kl_by_class: Vec<f64> = by_class
-        .iter()
-        .map(|v| crate::stats::mean_or_nan(v))
-        .collect();
+    let crate::stats::Separation {
+        mean_by_class: mean_kl_by_class,
+        rank: rare_rank,
+        auroc,
+    } = crate::stats::separation(&by_class, usize::from(cfg.rare))
+        .ok_or(TrainError::Internal("rare digit outside 0-9"))?;
     let rare_kl = mean_kl_by_class[usize::from(cfg.rare)];
-    let rare_rank = 1 + mean_kl_by_class.iter().filter(|&&m| m > rare_kl).count();
-    let others: Vec<f64> = by_class
-        .iter()
-        .enumerate()
-        .filter(|(d, _)| *d != usize::from(cfg.rare))
-        .flat_map(|(_, v)| v.iter().copied())
-        .collect();
-    let auroc = crate::stats::auroc(&by_class[usize::from(cfg.rare)], &others);
     let tail = trained.log.len().saturating_sub(20);
     let final_loss = trained.log[tail..]
         .iter()

@@ -55,6 +55,20 @@ fn squared_error(prediction: Tensor<2>, goal: Tensor<2>) -> Tensor<2> {
     (prediction - goal).powi_scalar(2).mean_dim(1)
 }
 
+/// An [`RndPair`] frozen for scoring, on the inference device.
+pub struct RndScorer<'a> {
+    predictor: CbNet,
+    target: &'a CbNet,
+}
+
+impl RndScorer<'_> {
+    /// The bonus of `x`: the predictor's squared error per sample, `[b, 1]`.
+    pub fn errors(&self, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+        let prediction = head(&self.predictor, x.clone())?;
+        Ok(squared_error(prediction, head(self.target, x)?))
+    }
+}
+
 /// A predictor (on the training device, with its Adam state) and its fixed
 /// target (on the inference device).
 pub struct RndPair {
@@ -82,11 +96,13 @@ impl RndPair {
         head(&self.target, x)
     }
 
-    /// The bonus of `x` (inference device): the predictor's squared error
-    /// per sample, `[b, 1]`.
-    pub fn errors(&self, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
-        let prediction = head(&self.predictor.valid(), x.clone())?;
-        Ok(squared_error(prediction, self.goals(x)?))
+    /// The pair as it scores (the predictor's inference copy made once, for
+    /// however many batches are scored with it).
+    pub fn scorer(&self) -> RndScorer<'_> {
+        RndScorer {
+            predictor: self.predictor.valid(),
+            target: &self.target,
+        }
     }
 
     /// One Adam step of the predictor towards `goal` on `x` (both on the

@@ -121,6 +121,35 @@ pub fn auroc(positives: &[f64], negatives: &[f64]) -> f64 {
     (rank_sum - np * (np + 1.0) / 2.0) / (np * nn)
 }
 
+/// How one class's scores stand out from the other classes'.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Separation {
+    /// Mean score of each class (NaN for a class with no scores).
+    pub mean_by_class: Vec<f64>,
+    /// Rank of the class by mean score (1 = highest).
+    pub rank: usize,
+    /// [`auroc`] of its scores against all the other classes' pooled.
+    pub auroc: f64,
+}
+
+/// The [`Separation`] of class `class` given every class's scores
+/// (`by_class[c]` the scores of class `c`; `None` if `class` is out of range).
+pub fn separation(by_class: &[Vec<f64>], class: usize) -> Option<Separation> {
+    let mean_by_class: Vec<f64> = by_class.iter().map(|v| mean_or_nan(v)).collect();
+    let own = *mean_by_class.get(class)?;
+    let others: Vec<f64> = by_class
+        .iter()
+        .enumerate()
+        .filter(|(c, _)| *c != class)
+        .flat_map(|(_, v)| v.iter().copied())
+        .collect();
+    Some(Separation {
+        rank: 1 + mean_by_class.iter().filter(|&&m| m > own).count(),
+        auroc: auroc(&by_class[class], &others),
+        mean_by_class,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -145,6 +174,17 @@ mod tests {
         assert_eq!(auroc(&[2.0, 3.0], &[1.0, 3.0]), 0.625);
         assert_eq!(auroc(&[5.0; 3], &[5.0; 4]), 0.5);
         assert!(auroc(&[], &[1.0]).is_nan());
+    }
+
+    #[test]
+    fn separation_ranks_the_class_and_pools_the_others() {
+        let by_class = vec![vec![1.0, 2.0], vec![5.0, 6.0], vec![3.0]];
+        let s = separation(&by_class, 1).unwrap();
+        assert_eq!((s.rank, s.auroc), (1, 1.0));
+        assert_eq!(s.mean_by_class, vec![1.5, 5.5, 3.0]);
+        let s = separation(&by_class, 0).unwrap();
+        assert_eq!((s.rank, s.auroc), (3, 0.0));
+        assert!(separation(&by_class, 3).is_none());
     }
 
     #[test]

@@ -89,6 +89,5 @@ pub fn logged_runs(out: &Path) -> (usize, f64) {
 }
 
 pub(crate) fn read_cell(path: &Path) -> Option<CellResult> {
-    let text = std::fs::read_to_string(path).ok()?;
-    serde_json::from_str(&text).ok()
+    crate::json_file::read_finished(path)
 }

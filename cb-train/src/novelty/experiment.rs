@@ -89,7 +89,7 @@ fn run_heldout(
     std::fs::create_dir_all(&dir).map_err(|e| TrainError::io(&dir, e))?;
     let path = |c: u8, s: u64| dir.join(format!("{}.json", heldout::key(c, s)));
     let read = |p: &std::path::Path| -> Option<heldout::HeldoutCell> {
-        serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok()
+        crate::json_file::read_finished(p)
     };
     let all: Vec<(u8, u64)> = cfg
         .seeds

@@ -36,7 +36,7 @@ use crate::export;
 use crate::json_file::write_json;
 use crate::marginal::MarginalFit;
 use crate::novelty_demo::{RareSubset, mnist_compressor_with_latent, rare_subset};
-use crate::stats::auroc;
+use crate::stats::separation;
 use crate::train::{self, TrainConfig};
 
 /// A way to read a posterior as a novelty score.
@@ -232,24 +232,18 @@ impl ProbeConfig {
 }
 
 /// The rare digit's rank and AUROC under one reading, from its scores by class.
-fn reading_result(reading: Reading, by_class: &[Vec<f64>], rare: usize) -> ReadingResult {
-    let mean_by_class: Vec<f64> = by_class
-        .iter()
-        .map(|v| crate::stats::mean_or_nan(v))
-        .collect();
-    let rare_mean = mean_by_class[rare];
-    let others: Vec<f64> = by_class
-        .iter()
-        .enumerate()
-        .filter(|(d, _)| *d != rare)
-        .flat_map(|(_, v)| v.iter().copied())
-        .collect();
-    ReadingResult {
+fn reading_result(
+    reading: Reading,
+    by_class: &[Vec<f64>],
+    rare: usize,
+) -> Result<ReadingResult, TrainError> {
+    let s = separation(by_class, rare).ok_or(TrainError::Internal("rare class out of range"))?;
+    Ok(ReadingResult {
         reading,
-        rare_rank: 1 + mean_by_class.iter().filter(|&&m| m > rare_mean).count(),
-        auroc: auroc(&by_class[rare], &others),
-        mean_by_class,
-    }
+        rare_rank: s.rank,
+        auroc: s.auroc,
+        mean_by_class: s.mean_by_class,
+    })
 }
 
 /// Train and score one setting.
@@ -339,7 +333,7 @@ pub fn run_one(cfg: &ProbeConfig, data: &Dataset, s: &Setting) -> Result<ProbeRu
         readings: scores
             .iter()
             .map(|(&r, by_class)| reading_result(r, by_class, rare))
-            .collect(),
+            .collect::<Result<_, _>>()?,
         seconds: t0.elapsed().as_secs_f64(),
     })
 }
@@ -349,7 +343,7 @@ fn run_path(out: &Path, s: &Setting) -> PathBuf {
 }
 
 fn read_run(path: &Path) -> Option<ProbeRun> {
-    serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()
+    crate::json_file::read_finished(path)
 }
 
 /// Run the grid's missing runs and return every finished run (the

@@ -15,8 +15,7 @@ pub fn run_name(onset: Onset, method: Method, seed: u64) -> String {
 
 /// A finished run's summary, if its folder has one.
 pub fn read_summary(dir: &Path) -> Option<RunSummary> {
-    let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
-    serde_json::from_str(&text).ok()
+    crate::json_file::read_finished(&dir.join("summary.json"))
 }
 
 /// Folder of a run inside an experiment folder.

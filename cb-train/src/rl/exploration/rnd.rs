@@ -41,7 +41,8 @@ impl Exploration for RndBonus {
     }
 
     fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
-        map_chunks(batch, batch.next_norm, |x| values(self.pair.errors(x)?))
+        let scorer = self.pair.scorer();
+        map_chunks(batch, batch.next_norm, |x| values(scorer.errors(x)?))
     }
 
     fn train_step(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError> {
