@@ -91,14 +91,6 @@ impl MarginalFit {
 }
 
 impl DiagonalGaussian {
-    /// `N(0, I)` of `k` dimensions (CB's own prior).
-    pub fn standard(k: usize) -> Self {
-        Self {
-            mean: vec![0.0; k],
-            var: vec![1.0; k],
-        }
-    }
-
     /// `KL[N(mu, diag(sigma^2)) || self]` in nats:
     /// `sum_k ln(s_k / sigma_k) + (sigma_k^2 + (mu_k - m_k)^2) / (2 s_k^2) - 1/2`
     /// (exact, as cb-core's bonus; a `sigma` that underflowed to 0 counts as
@@ -124,7 +116,11 @@ mod tests {
     fn the_standard_marginal_gives_cb_core_s_bonus() {
         let (mu, pre) = ([0.3f32, -1.2, 2.0], [0.5f32, -1.0, -3.0]);
         let sigma = pre.map(cb_core::bonus::softplus);
-        let r = DiagonalGaussian::standard(3);
+        // CB's own prior, N(0, I)
+        let r = DiagonalGaussian {
+            mean: vec![0.0; 3],
+            var: vec![1.0; 3],
+        };
         let kl = cb_core::bonus::kl_bonus(&mu, &pre);
         assert!((r.kl(&mu, &sigma) - f64::from(kl)).abs() < 1e-5);
     }
