@@ -23,6 +23,7 @@ pub mod novelty;
 pub mod novelty_demo;
 pub mod obs_stats;
 pub mod out_lock;
+pub mod paired_order;
 pub mod plot;
 pub mod progress;
 pub mod quant_export;

@@ -222,7 +222,8 @@ pub fn run(cfg: &DemoConfig) -> Result<DemoResult, TrainError> {
         }
         None => None,
     };
-    let trained = train::train_classifier_from(&arch, &images, &labels, 10, &cfg.train, resume)?;
+    let trained =
+        train::train_classifier_from(&arch, &images, &labels, None, 10, &cfg.train, resume)?;
     let train_seconds = t0.elapsed().as_secs_f64();
 
     // Everything goes into a staging folder that then replaces the output

@@ -7,14 +7,12 @@
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use cb_core::blob::Architecture;
-use rand::seq::SliceRandom;
-use rand::{SeedableRng, rngs::StdRng};
-use rand_distr::{Distribution, StandardNormal};
 
 use crate::error::TrainError;
 use crate::loss::{Target, vib_loss};
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
+use crate::paired_order::{PairedOrder, position_keys};
 
 /// Settings of one training run, as a burn [`Config`]: `TrainConfig::new()`
 /// gives the defaults, `with_epochs(..)` and the other builders change one
@@ -33,7 +31,8 @@ pub struct TrainConfig {
     /// KL weight (0 trains CB-noKL).
     #[config(default = "crate::loss::DEFAULT_BETA")]
     pub beta: f64,
-    /// Seed of initialisation order, shuffling and the reparameterisation noise.
+    /// Seed of the initial weights, the batch order and the
+    /// reparameterisation noise ([`crate::paired_order`]).
     #[config(default = 0)]
     pub seed: u64,
     /// Observation clip range.
@@ -113,7 +112,8 @@ pub fn scalar(t: Tensor<1>) -> f32 {
 }
 
 /// Train a CB compressor with a categorical `q(y|z)` on `images` (`n x len`
-/// f32 on the trainer's scale) with `labels` in `0..classes`.
+/// f32 on the trainer's scale) with `labels` in `0..classes`; each image's
+/// key is its position.
 pub fn train_classifier(
     arch: &Architecture,
     images: &[f32],
@@ -121,15 +121,20 @@ pub fn train_classifier(
     classes: usize,
     cfg: &TrainConfig,
 ) -> Result<Trained, TrainError> {
-    train_classifier_from(arch, images, labels, classes, cfg, None)
+    train_classifier_from(arch, images, labels, None, classes, cfg, None)
 }
 
-/// [`train_classifier`], continuing from `resume` when given: its network,
-/// optimiser state, observation statistics and step count carry on.
+/// [`train_classifier`] with each image's key given (`keys`, one per
+/// label, e.g. its index in the data set; `None` = its position), and
+/// continuing from `resume` when given: its network, optimiser state,
+/// observation statistics and step count carry on. The batch order and the
+/// noise follow the keys ([`crate::paired_order`]), so runs on training
+/// sets that share images share their training path over those images.
 pub fn train_classifier_from(
     arch: &Architecture,
     images: &[f32],
     labels: &[u8],
+    keys: Option<&[u64]>,
     classes: usize,
     cfg: &TrainConfig,
     resume: Option<Resume>,
@@ -162,6 +167,16 @@ pub fn train_classifier_from(
         });
     }
     let n = labels.len();
+    let keys = match keys {
+        Some(k) if k.len() != n => {
+            return Err(TrainError::InputShape(format!(
+                "{} keys for {n} labels",
+                k.len()
+            )));
+        }
+        Some(k) => k.to_vec(),
+        None => position_keys(n),
+    };
     let steps_per_epoch = n.div_ceil(cfg.batch_size);
     let (mut net, mut optim, stats, mut step, epochs_before) = match resume {
         Some(r) => {
@@ -189,7 +204,7 @@ pub fn train_classifier_from(
         }
     };
     let normalised = stats.normalise(images, cfg.clip);
-    let mut rng = StdRng::seed_from_u64(cfg.seed);
+    let schedule = PairedOrder::new(cfg.seed);
     let bar = crate::progress::bar(
         cfg.progress,
         (steps_per_epoch * cfg.epochs) as u64,
@@ -197,10 +212,11 @@ pub fn train_classifier_from(
         "steps",
     )?;
     let mut log = Vec::new();
-    let mut order: Vec<usize> = (0..n).collect();
     let [c, h, w] = [arch.input.channels, arch.input.height, arch.input.width].map(usize::from);
+    let k = usize::from(latent);
     for epoch in 0..cfg.epochs {
-        order.shuffle(&mut rng);
+        let absolute = epochs_before + epoch as u64;
+        let order = schedule.epoch_order(absolute, &keys);
         for batch in order.chunks(cfg.batch_size) {
             let b = batch.len();
             let mut x = Vec::with_capacity(b * len);
@@ -209,17 +225,17 @@ pub fn train_classifier_from(
                 x.extend_from_slice(&normalised[i * len..(i + 1) * len]);
                 y.push(i64::from(labels[i]));
             }
-            let eps: Vec<f32> = (0..b * usize::from(latent))
-                .map(|_| StandardNormal.sample(&mut rng))
-                .collect();
+            let mut eps = vec![0.0f32; b * k];
+            for (&i, e) in batch.iter().zip(eps.chunks_exact_mut(k)) {
+                schedule.noise(absolute, keys[i], e);
+            }
             let xt = Tensor::<4>::from_data(TensorData::new(x, [b, c, h, w]), &device);
             let yt = Tensor::<1, Int>::from_data(TensorData::new(y, [b]), &device);
-            let et =
-                Tensor::<2>::from_data(TensorData::new(eps, [b, usize::from(latent)]), &device);
+            let et = Tensor::<2>::from_data(TensorData::new(eps, [b, k]), &device);
             let parts = vib_loss(&net, xt, Target::Categorical(yt), et, cfg.beta)?;
             let row = LogRow {
                 step,
-                epoch: epochs_before as usize + epoch,
+                epoch: absolute as usize,
                 loss: scalar(parts.total.clone()),
                 nll: scalar(parts.nll),
                 kl: scalar(parts.kl),
@@ -346,11 +362,27 @@ mod tests {
             step: meta.step,
             epochs: meta.epochs,
         };
-        let second = train_classifier_from(&arch, &images, &labels, 2, &cfg, Some(resume)).unwrap();
+        let second =
+            train_classifier_from(&arch, &images, &labels, None, 2, &cfg, Some(resume)).unwrap();
         assert_eq!(second.step, 64);
         assert_eq!(second.log[0].step, 32);
         assert_eq!(second.log[0].epoch, 4, "the epochs continue too");
         assert_eq!(second.epochs, 8);
+        // ... and exactly as an uninterrupted run of 8 epochs: the order and
+        // the noise follow the absolute epoch.
+        let whole =
+            train_classifier(&arch, &images, &labels, 2, &cfg.clone().with_epochs(8)).unwrap();
+        let joined: Vec<f32> = first
+            .log
+            .iter()
+            .chain(&second.log)
+            .map(|r| r.loss)
+            .collect();
+        let straight: Vec<f32> = whole.log.iter().map(|r| r.loss).collect();
+        assert_eq!(joined.len(), straight.len());
+        for (a, b) in joined.iter().zip(&straight) {
+            assert!((a - b).abs() <= 1e-5 * b.abs().max(1.0), "{a} vs {b}");
+        }
         // The resumed run starts where the first ended, not from a fresh
         // network: its first loss is well below the first run's first loss.
         let start = first.log[0].loss;
@@ -384,7 +416,7 @@ mod tests {
             step: u64::MAX,
             epochs: 1,
         };
-        let e = train_classifier_from(&arch, &images, &labels, 2, &cfg, Some(resume))
+        let e = train_classifier_from(&arch, &images, &labels, None, 2, &cfg, Some(resume))
             .err()
             .unwrap()
             .to_string();
@@ -418,6 +450,19 @@ mod tests {
             ..TrainConfig::default()
         };
         assert!(train_classifier(&arch, &images, &labels, 2, &cfg).is_err());
+        let short_keys = [0u64; 3];
+        let e = train_classifier_from(
+            &arch,
+            &images,
+            &labels,
+            Some(&short_keys),
+            2,
+            &TrainConfig::default(),
+            None,
+        )
+        .err()
+        .unwrap();
+        assert!(e.to_string().contains("3 keys for"), "{e}");
         assert!(
             train_classifier(&arch, &images[1..], &labels, 2, &TrainConfig::default()).is_err()
         );

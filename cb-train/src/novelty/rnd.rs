@@ -8,12 +8,11 @@
 
 use burn::prelude::*;
 use cb_core::blob::Architecture;
-use rand::seq::SliceRandom;
-use rand::{SeedableRng, rngs::StdRng};
 
 use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
+use crate::paired_order::{PairedOrder, position_keys};
 use crate::rnd::{RndPair, feature_architecture};
 use crate::train::{TrainConfig, training_device};
 
@@ -53,10 +52,13 @@ fn target_outputs(
 }
 
 /// Train an RND predictor on `images` (`n x len`, the trainer's [0, 1] scale)
-/// for `cfg.epochs` epochs; `cfg.beta` is ignored.
+/// for `cfg.epochs` epochs; `cfg.beta` is ignored. The batch order follows
+/// `keys` (one per image; `None` = positions) as in
+/// [`crate::train::train_classifier_from`].
 pub fn train_rnd(
     trunk: &Architecture,
     images: &[f32],
+    keys: Option<&[u64]>,
     cfg: &TrainConfig,
 ) -> Result<RndTrained, TrainError> {
     let arch = feature_architecture(trunk, RND_OUTPUTS);
@@ -82,11 +84,20 @@ pub fn train_rnd(
     // The target is fixed: its outputs are computed once, without a graph.
     let goals = target_outputs(&pair, &normalised, [c, h, w])?;
     let outputs = usize::from(RND_OUTPUTS);
-    let mut rng = StdRng::seed_from_u64(cfg.seed);
-    let mut order: Vec<usize> = (0..n).collect();
+    let keys = match keys {
+        Some(k) if k.len() != n => {
+            return Err(TrainError::InputShape(format!(
+                "{} keys for {n} images",
+                k.len()
+            )));
+        }
+        Some(k) => k.to_vec(),
+        None => position_keys(n),
+    };
+    let schedule = PairedOrder::new(cfg.seed);
     let mut log = Vec::new();
-    for _ in 0..cfg.epochs {
-        order.shuffle(&mut rng);
+    for epoch in 0..cfg.epochs as u64 {
+        let order = schedule.epoch_order(epoch, &keys);
         for batch in order.chunks(cfg.batch_size) {
             let mut x = Vec::with_capacity(batch.len() * len);
             let mut y = Vec::with_capacity(batch.len() * outputs);
