@@ -33,6 +33,7 @@ fn fixtures_load_with_every_class() {
 fn tiny(dataset: &str) -> NoveltyConfig {
     NoveltyConfig {
         fig3_targets: vec![7],
+        fig3_p_t: vec![0.3, 0.9],
         fig4_targets: vec![7],
         p_t: vec![0.3, 0.9],
         p_d: vec![0.3, 0.9],
@@ -150,6 +151,27 @@ fn the_experiment_runs_resumes_and_reports() {
     };
     let err = experiment::run(&other, &opts).unwrap_err();
     assert!(err.to_string().contains("other settings"), "{err}");
+
+    // So is a folder of another version, whose config.json does not parse.
+    let config = out.path().join("config.json");
+    let mut old: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&config).unwrap()).unwrap();
+    old.as_object_mut().unwrap().remove("fig3_p_t");
+    std::fs::write(&config, old.to_string()).unwrap();
+    let err = experiment::run(&cfg, &opts).unwrap_err();
+    assert!(err.to_string().contains("another version"), "{err}");
+}
+
+#[test]
+fn paper_mode_is_the_papers_fig3_with_seeds() {
+    let cfg = NoveltyConfig::paper("mnist");
+    cfg.validate().unwrap();
+    let units = cfg.units();
+    let fig3 = units.iter().filter(|u| u.distraction.is_none()).count();
+    // 10 classes x 9 retention ratios x 5 seeds; 3 distractions x 5 x 5 x 3 seeds.
+    assert_eq!(fig3, 450);
+    assert_eq!(units.len() - fig3, 225);
+    assert_eq!(cfg.heldout_classes.len(), 10);
 }
 
 #[test]

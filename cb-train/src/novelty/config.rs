@@ -2,7 +2,6 @@
 //! grid of units (target class x retention x distraction x seed) and the
 //! training settings, with their validation.
 
-use rand::{SeedableRng, rngs::StdRng};
 use serde::{Deserialize, Serialize};
 
 use crate::error::TrainError;
@@ -12,6 +11,16 @@ use crate::train::TrainConfig;
 
 pub use crate::method::Method;
 
+/// Passes over the training set in every mode: with [`DEFAULT_LR`], about
+/// 2,200 Adam steps on 500 images per class, enough for the compressor's
+/// codes to approach the VIB optimum (`docs/results/novelty-cause.md`: at
+/// fewer steps the KL is dominated by slack that carries no rarity).
+pub const DEFAULT_EPOCHS: usize = 30;
+
+/// Adam's learning rate: 3e-3 reaches in 20 epochs what 1e-3 reaches in 30
+/// (`docs/results/novelty-probe/lr-fast.md`).
+pub const DEFAULT_LR: f64 = 3e-3;
+
 /// Settings of one experiment. Everything here decides the results, so a
 /// folder's `config.json` must match for its finished cells to be reused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -20,13 +29,18 @@ pub struct NoveltyConfig {
     pub dataset: String,
     /// Target classes of Fig. 3 (no distraction, CB only).
     pub fig3_targets: Vec<u8>,
+    /// Retention ratios `p_t` of Fig. 3, ascending.
+    pub fig3_p_t: Vec<f64>,
+    /// Seeds of Fig. 3; its curves are averaged over them.
+    pub fig3_seeds: Vec<u64>,
     /// Target classes of Fig. 4 (averaged into one heat map per method).
     pub fig4_targets: Vec<u8>,
-    /// Retention ratios `p_t`, ascending.
+    /// Retention ratios `p_t` of Fig. 4, ascending.
     pub p_t: Vec<f64>,
-    /// Distraction probabilities `p_d`, ascending.
+    /// Distraction probabilities `p_d` of Fig. 4, ascending.
     pub p_d: Vec<f64>,
-    /// Seeds; results are averaged over them.
+    /// Seeds of Fig. 4 (and Table 1) and of the never-seen classes; results
+    /// are averaged over them.
     pub seeds: Vec<u64>,
     /// Distraction types of Fig. 4.
     pub distractions: Vec<Distraction>,
@@ -54,12 +68,14 @@ pub struct NoveltyConfig {
 
 impl NoveltyConfig {
     /// Quick mode: a 5 x 5 grid (0.1, 0.3, ..., 0.9), two Fig. 3 classes, one
-    /// Fig. 4 class, one seed, 500 training images per class, 10 epochs.
+    /// Fig. 4 class, one seed, 500 training images per class.
     pub fn quick(dataset: &str) -> Self {
         let odd = vec![0.1, 0.3, 0.5, 0.7, 0.9];
         Self {
             dataset: dataset.into(),
             fig3_targets: vec![3, 7],
+            fig3_p_t: odd.clone(),
+            fig3_seeds: vec![0],
             fig4_targets: vec![7],
             p_t: odd.clone(),
             p_d: odd,
@@ -68,12 +84,27 @@ impl NoveltyConfig {
             methods: Method::STATIC.to_vec(),
             heldout_classes: (0..10).collect(),
             per_class: 500,
-            epochs: 10,
+            epochs: DEFAULT_EPOCHS,
             batch_size: 64,
-            lr: 1e-3,
-            beta: crate::loss::DEFAULT_BETA,
+            lr: DEFAULT_LR,
+            beta: crate::novelty_demo::DEFAULT_BETA,
             clip: 5.0,
             simhash: SimHashConfig::default(),
+        }
+    }
+
+    /// Paper mode: Fig. 3 as the paper measured it (all ten classes, the
+    /// nine retention ratios 0.1, ..., 0.9, five seeds), Table 1 on quick
+    /// mode's 5 x 5 grid of class 7 with three seeds, and the never-seen
+    /// classes with three seeds; 500 training images per class.
+    pub fn paper(dataset: &str) -> Self {
+        let nine: Vec<f64> = (1..=9).map(|i| f64::from(i) / 10.0).collect();
+        Self {
+            fig3_targets: (0..10).collect(),
+            fig3_p_t: nine,
+            fig3_seeds: (0..5).collect(),
+            seeds: vec![0, 1, 2],
+            ..Self::quick(dataset)
         }
     }
 
@@ -83,12 +114,13 @@ impl NoveltyConfig {
         let nine: Vec<f64> = (1..=9).map(|i| f64::from(i) / 10.0).collect();
         Self {
             fig3_targets: (0..10).collect(),
+            fig3_p_t: nine.clone(),
+            fig3_seeds: vec![0, 1, 2],
             fig4_targets: (0..10).collect(),
             p_t: nine.clone(),
             p_d: nine,
             seeds: vec![0, 1, 2],
             per_class: 0,
-            epochs: 10,
             ..Self::quick(dataset)
         }
     }
@@ -100,7 +132,7 @@ impl NoveltyConfig {
                 && v.iter().all(|p| (0.0..=1.0).contains(p))
                 && v.windows(2).all(|w| w[0] < w[1])
         };
-        if !prob(&self.p_t) || !prob(&self.p_d) {
+        if !prob(&self.p_t) || !prob(&self.p_d) || !prob(&self.fig3_p_t) {
             return Err(TrainError::Config(
                 "p_t and p_d must be non-empty, ascending, within [0, 1]".into(),
             ));
@@ -121,7 +153,11 @@ impl NoveltyConfig {
                 Method::STATIC.map(Method::key).join(", ")
             )));
         }
-        if self.seeds.is_empty() || self.epochs == 0 || self.batch_size == 0 {
+        if self.seeds.is_empty()
+            || self.fig3_seeds.is_empty()
+            || self.epochs == 0
+            || self.batch_size == 0
+        {
             return Err(TrainError::Config(
                 "seeds, epochs and batch size must be non-empty/positive".into(),
             ));
@@ -153,9 +189,9 @@ impl NoveltyConfig {
     /// Every unit of the experiment, Fig. 3 first.
     pub fn units(&self) -> Vec<Unit> {
         let mut out = Vec::new();
-        for &seed in &self.seeds {
+        for &seed in &self.fig3_seeds {
             for &target in &self.fig3_targets {
-                for &p_t in &self.p_t {
+                for &p_t in &self.fig3_p_t {
                     out.push(Unit {
                         distraction: None,
                         target,
@@ -216,16 +252,5 @@ impl Unit {
                 self.seed
             ),
         }
-    }
-
-    /// A generator of its own for each unit and `purpose`.
-    pub(crate) fn stream(&self, purpose: u64) -> StdRng {
-        // FNV-1a of the key, so every unit and purpose has its own stream.
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in self.key().bytes().chain(purpose.to_le_bytes()) {
-            h ^= u64::from(b);
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-        StdRng::seed_from_u64(h)
     }
 }

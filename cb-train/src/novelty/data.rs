@@ -10,6 +10,7 @@ use crate::data::idx::Dataset;
 use crate::error::TrainError;
 use crate::novelty::config::{NoveltyConfig, Unit};
 use crate::novelty::distraction::{self, DonorPool, Geometry};
+use crate::paired_order::PairedOrder;
 
 /// Data converted once for all units: pixels in [0, 1].
 pub struct Prepared {
@@ -50,12 +51,29 @@ impl Prepared {
     }
 }
 
-/// Build a unit's training set: `(images, labels, target count, distracted)`.
+/// One unit's training set.
+pub(crate) struct TrainingSet {
+    /// Images, `n x 784` on the trainer's scale.
+    pub images: Vec<f32>,
+    /// Their labels.
+    pub labels: Vec<u8>,
+    /// Their indices in the data set's training split: the keys of the
+    /// paired batch order ([`crate::paired_order`]), so every unit of a seed
+    /// trains over the images it shares with another in the same order with
+    /// the same noise.
+    pub keys: Vec<u64>,
+    /// Images of the target class kept.
+    pub target_count: usize,
+    /// Images distracted.
+    pub distracted: usize,
+}
+
+/// Build a unit's training set.
 pub(crate) fn training_set(
     cfg: &NoveltyConfig,
     data: &Prepared,
     unit: &Unit,
-) -> Result<(Vec<f32>, Vec<u8>, usize, usize), TrainError> {
+) -> Result<TrainingSet, TrainError> {
     let len = data.geometry.len();
     // The per-class subsample depends only on the seed, and the kept target
     // images of a smaller p_t are a subset of those of a larger one, so cells
@@ -88,30 +106,46 @@ pub(crate) fn training_set(
     if let Some(kind) = unit.distraction {
         let clean = images.clone();
         let pool = DonorPool::new(&clean, &labels, data.geometry)?;
-        let mut rng = unit.stream(1);
-        for (img, &label) in images.chunks_exact_mut(len).zip(&labels) {
-            if rng.random_bool(unit.p_d) {
+        // Whether and how an image is distracted depends only on the seed
+        // and the image, so the distracted images of a smaller p_d are a
+        // subset of those of a larger one, distracted the same way.
+        let streams = PairedOrder::new(unit.seed ^ 0xD157_0001);
+        for ((img, &label), &key) in images.chunks_exact_mut(len).zip(&labels).zip(&chosen) {
+            let mut rng = streams.stream(0, key as u64, 2);
+            if rng.random::<f64>() < unit.p_d {
                 distraction::apply(kind, img, label, &pool, &mut rng)?;
                 distracted += 1;
             }
         }
     }
-    Ok((images, labels, target_count, distracted))
+    Ok(TrainingSet {
+        images,
+        labels,
+        keys: chosen.iter().map(|&i| i as u64).collect(),
+        target_count,
+        distracted,
+    })
 }
 
 /// The held-out test images of the target class, all corrupted for Fig. 4.
 pub(crate) fn test_set(data: &Prepared, unit: &Unit) -> Result<Vec<f32>, TrainError> {
     let len = data.geometry.len();
     let mut out = Vec::new();
+    let mut indices = Vec::new();
     for (i, &l) in data.test_labels.iter().enumerate() {
         if l == unit.target {
             out.extend_from_slice(&data.test[i * len..(i + 1) * len]);
+            indices.push(i as u64);
         }
     }
     if let Some(kind) = unit.distraction {
         let pool = DonorPool::new(&data.test, &data.test_labels, data.geometry)?;
-        let mut rng = unit.stream(2);
-        for img in out.chunks_exact_mut(len) {
+        // Each test image is corrupted the same way in every cell of a seed
+        // and distraction, so the cells of a heat map differ only in the
+        // models that score them.
+        let streams = PairedOrder::new(unit.seed ^ 0xD157_0002);
+        for (img, &key) in out.chunks_exact_mut(len).zip(&indices) {
+            let mut rng = streams.stream(0, key, 2);
             distraction::apply(kind, img, unit.target, &pool, &mut rng)?;
         }
     }
@@ -122,4 +156,78 @@ pub(crate) fn test_set(data: &Prepared, unit: &Unit) -> Result<Vec<f32>, TrainEr
         )));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::novelty::distraction::Distraction;
+
+    fn prepared() -> Prepared {
+        let dir =
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mnist-mini");
+        Prepared::new(&crate::data::idx::load_dir(&dir).unwrap(), &dir).unwrap()
+    }
+
+    fn unit(p_t: f64, p_d: f64) -> Unit {
+        Unit {
+            distraction: Some(Distraction::RandomBox),
+            target: 7,
+            p_t,
+            p_d,
+            seed: 3,
+        }
+    }
+
+    /// The images (by key) of `set` and whether each differs from the clean
+    /// data set.
+    fn distracted_keys(data: &Prepared, set: &TrainingSet) -> Vec<(u64, Vec<f32>)> {
+        let len = data.image_len();
+        set.keys
+            .iter()
+            .zip(set.images.chunks_exact(len))
+            .filter(|&(&k, img)| img != &data.train[k as usize * len..(k as usize + 1) * len])
+            .map(|(&k, img)| (k, img.to_vec()))
+            .collect()
+    }
+
+    #[test]
+    fn cells_of_a_seed_are_nested_in_retention_and_distraction() {
+        let data = prepared();
+        let cfg = NoveltyConfig {
+            per_class: 0,
+            ..NoveltyConfig::quick("mnist")
+        };
+        let small = training_set(&cfg, &data, &unit(0.3, 0.3)).unwrap();
+        let large = training_set(&cfg, &data, &unit(0.9, 0.9)).unwrap();
+        // The kept images of the smaller p_t are among the larger one's.
+        assert!(small.target_count < large.target_count);
+        assert!(small.keys.iter().all(|k| large.keys.contains(k)));
+        // Every image distracted at p_d 0.3 is distracted at 0.9, the same way.
+        let (a, b) = (
+            distracted_keys(&data, &small),
+            distracted_keys(&data, &large),
+        );
+        assert!(
+            !a.is_empty() && a.len() < b.len(),
+            "{} {}",
+            a.len(),
+            b.len()
+        );
+        for (k, img) in &a {
+            let other = b.iter().find(|(kb, _)| kb == k).map(|(_, i)| i);
+            assert_eq!(other, Some(img), "image {k}");
+        }
+        // The test images are corrupted alike in every cell of the seed.
+        let (ta, tb) = (
+            test_set(&data, &unit(0.3, 0.3)).unwrap(),
+            test_set(&data, &unit(0.9, 0.7)).unwrap(),
+        );
+        assert_eq!(ta, tb);
+        let other_seed = Unit {
+            seed: 4,
+            ..unit(0.3, 0.3)
+        };
+        assert_ne!(ta, test_set(&data, &other_seed).unwrap());
+    }
 }

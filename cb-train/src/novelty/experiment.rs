@@ -42,7 +42,7 @@ pub fn run_unit(
     unit: &Unit,
 ) -> Result<CellResult, TrainError> {
     let t0 = Instant::now();
-    let (images, labels, target_train_images, distracted) = training_set(cfg, data, unit)?;
+    let set = training_set(cfg, data, unit)?;
     let test = test_set(data, unit)?;
     let methods: &[Method] = if unit.distraction.is_none() {
         &[Method::Cb]
@@ -52,7 +52,7 @@ pub fn run_unit(
     let mut scores = Vec::new();
     for &m in methods {
         let t = Instant::now();
-        let bonuses = score(cfg, m, unit, (&images, &labels), &test)?;
+        let bonuses = score(cfg, m, unit, &set, &test)?;
         if bonuses.iter().any(|b| !b.is_finite()) {
             return Err(TrainError::NonFinite {
                 what: "bonus",
@@ -69,9 +69,9 @@ pub fn run_unit(
     }
     Ok(CellResult {
         unit: *unit,
-        train_images: labels.len(),
-        target_train_images,
-        distracted_train_images: distracted,
+        train_images: set.labels.len(),
+        target_train_images: set.target_count,
+        distracted_train_images: set.distracted,
         test_images: test.len() / data.image_len(),
         scores,
         seconds: t0.elapsed().as_secs_f64(),
@@ -147,14 +147,15 @@ pub fn run(cfg: &NoveltyConfig, opts: &RunOptions) -> Result<summary::Summary, T
     let _lock = crate::out_lock::OutLock::folder(&opts.out)?;
     let config_path = opts.out.join("config.json");
     if let Ok(text) = std::fs::read_to_string(&config_path) {
-        let old: NoveltyConfig = serde_json::from_str(&text).map_err(|e| TrainError::Data {
-            path: config_path.clone(),
-            reason: e.to_string(),
-        })?;
-        if old != *cfg {
+        // A config.json of another version does not parse: its cells were
+        // computed by other code, so they are not reused either.
+        let same = serde_json::from_str::<NoveltyConfig>(&text).is_ok_and(|old| old == *cfg);
+        if !same {
             return Err(TrainError::OutputFolder {
                 path: opts.out.clone(),
-                reason: "holds a run with other settings; choose another --out".into(),
+                reason: "holds a run with other settings or of another version; choose another \
+                         --out"
+                    .into(),
             });
         }
     } else {

@@ -65,12 +65,12 @@ pub fn run_cell(
     seed: u64,
 ) -> Result<HeldoutCell, TrainError> {
     let u = unit(class, seed);
-    let (images, labels, _, _) = training_set(cfg, data, &u)?;
+    let set = training_set(cfg, data, &u)?;
     let (test, test_labels) = data.test_set_all();
     let mut scores = Vec::new();
     for &m in &cfg.methods {
         let t = std::time::Instant::now();
-        let bonuses = score(cfg, m, &u, (&images, &labels), test)?;
+        let bonuses = score(cfg, m, &u, &set, test)?;
         if let Some(i) = bonuses.iter().position(|b| !b.is_finite()) {
             return Err(TrainError::NonFinite {
                 what: "bonus",
@@ -102,7 +102,7 @@ pub fn run_cell(
     Ok(HeldoutCell {
         class,
         seed,
-        train_images: labels.len(),
+        train_images: set.labels.len(),
         scores,
     })
 }

@@ -106,15 +106,21 @@ pub fn write_all(
                 .copied()
                 .zip(c.mean_kl.iter().copied())
                 .collect(),
-            band: Vec::new(),
+            band: c
+                .p_t
+                .iter()
+                .zip(c.mean_kl.iter().zip(&c.sd_kl))
+                .map(|(&p, (&m, &sd))| (p, m - sd, m + sd))
+                .collect(),
         })
         .collect();
     if !series.is_empty() {
         plot::line_chart(
             &out.join("fig3.png"),
             &format!(
-                "Fig. 3 ({}): CB test KL of the held-out target class",
-                cfg.dataset
+                "Fig. 3 ({}): CB test KL of the target class, mean ± sd over {} seed(s)",
+                cfg.dataset,
+                cfg.fig3_seeds.len()
             ),
             "retention ratio p_t",
             "mean KL (nats)",
@@ -334,13 +340,16 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
     );
     let _ = writeln!(
         md,
-        "Settings: p_t = {:?}, p_d = {:?}, seeds {:?}, Fig. 3 classes {:?}, Fig. 4 classes {:?}, \
+        "Settings: Fig. 3 p_t = {:?}, seeds {:?}, classes {:?}; Fig. 4 p_t = {:?}, p_d = {:?}, \
+         seeds {:?} (also of the never-seen classes), classes {:?}; \
          {} training images per class (0 = all), {} epochs, batch {}, lr {}, beta {}, SimHash k = {} \
          bits on {}x{} BASS cells with {} bins.\n",
+        cfg.fig3_p_t,
+        cfg.fig3_seeds,
+        cfg.fig3_targets,
         cfg.p_t,
         cfg.p_d,
         cfg.seeds,
-        cfg.fig3_targets,
         cfg.fig4_targets,
         cfg.per_class,
         cfg.epochs,
@@ -366,17 +375,17 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
     );
     md.push_str(&table1_markdown(cfg, s));
     md.push_str("\n## Fig. 3: CB test KL by retention ratio\n\n| class | ");
-    for p in &cfg.p_t {
+    for p in &cfg.fig3_p_t {
         let _ = write!(md, "p_t {p:.1} | ");
     }
     md.push_str("Spearman | non-increasing |\n| --- |");
-    for _ in &cfg.p_t {
+    for _ in &cfg.fig3_p_t {
         md.push_str(" ---: |");
     }
     md.push_str(" ---: | --- |\n");
     for c in &s.fig3 {
         let _ = write!(md, "| {} |", c.target);
-        for p in &cfg.p_t {
+        for p in &cfg.fig3_p_t {
             let v = c.p_t.iter().position(|q| q == p).map(|i| c.mean_kl[i]);
             let _ = write!(md, " {} |", fmt_opt(v, 2));
         }

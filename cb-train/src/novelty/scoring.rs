@@ -7,6 +7,7 @@ use cb_core::blob::Preprocess;
 use crate::error::TrainError;
 use crate::export;
 use crate::novelty::config::{Method, NoveltyConfig, Unit};
+use crate::novelty::data::TrainingSet;
 use crate::novelty::rnd;
 use crate::novelty::simhash::SimHash;
 use crate::novelty_demo::mnist_compressor;
@@ -24,21 +25,23 @@ pub(crate) fn score(
     cfg: &NoveltyConfig,
     method: Method,
     unit: &Unit,
-    train_set: (&[f32], &[u8]),
+    set: &TrainingSet,
     test: &[f32],
 ) -> Result<Vec<f64>, TrainError> {
-    let (images, labels) = train_set;
+    let (images, labels, keys) = (&set.images, &set.labels, Some(set.keys.as_slice()));
     let arch = mnist_compressor();
     let len = 28 * 28;
     match method {
         Method::Cb | Method::CbNoKl => {
             let beta = if method == Method::Cb { cfg.beta } else { 0.0 };
-            let trained = train::train_classifier(
+            let trained = train::train_classifier_from(
                 &arch,
                 images,
                 labels,
+                keys,
                 10,
                 &cfg.train_config(beta, unit.seed),
+                None,
             )?;
             let bytes =
                 export::to_blob(&trained.net, &trained.stats, preprocess(cfg.clip))?.to_bytes()?;
@@ -56,7 +59,7 @@ pub(crate) fn score(
                 .collect()
         }
         Method::Rnd => {
-            let trained = rnd::train_rnd(&arch, images, &cfg.train_config(0.0, unit.seed))?;
+            let trained = rnd::train_rnd(&arch, images, keys, &cfg.train_config(0.0, unit.seed))?;
             let pre = preprocess(cfg.clip);
             let pb = export::to_blob(&trained.predictor, &trained.stats, pre)?.to_bytes()?;
             let tb = export::to_blob(&trained.target, &trained.stats, pre)?.to_bytes()?;

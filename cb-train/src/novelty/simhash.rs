@@ -32,11 +32,14 @@ pub struct SimHashConfig {
 }
 
 impl Default for SimHashConfig {
-    /// k = 64 (the middle of the paper's {16, ..., 512}), 4x4-pixel cells (7x7
-    /// cells on 28x28 images), 8 bins, beta = 1 (the SDR is scale-free).
+    /// k = 16 (the smallest of the paper's {16, ..., 512}: at k = 64 nearly
+    /// every 28x28 training image gets a code of its own, so every test
+    /// image scores 0.97-1.00, `docs/results/novelty-static.md`), 4x4-pixel
+    /// cells (7x7 cells on 28x28 images), 8 bins, beta = 1 (the SDR is
+    /// scale-free).
     fn default() -> Self {
         Self {
-            bits: 64,
+            bits: 16,
             cell: 4,
             bins: 8,
             beta: 1.0,

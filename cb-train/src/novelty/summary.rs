@@ -19,8 +19,13 @@ pub struct Fig3Curve {
     pub target: u8,
     /// Retention ratios with a result.
     pub p_t: Vec<f64>,
-    /// Mean KL at each.
+    /// Mean KL at each, over the seeds.
     pub mean_kl: Vec<f64>,
+    /// Standard deviation of the KL over the seeds at each (population;
+    /// 0 with one seed).
+    pub sd_kl: Vec<f64>,
+    /// Seeds with a result at each.
+    pub seeds: Vec<usize>,
     /// Spearman correlation of the curve with `p_t` (-1 is a perfect detector).
     pub spearman: f64,
     /// Whether the curve never rises.
@@ -127,7 +132,9 @@ pub fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) 
         .map(|&target| {
             let mut p_t = Vec::new();
             let mut mean_kl = Vec::new();
-            for &p in &cfg.p_t {
+            let mut sd_kl = Vec::new();
+            let mut seeds = Vec::new();
+            for &p in &cfg.fig3_p_t {
                 let v: Vec<f64> = results
                     .values()
                     .filter(|r| r.unit.distraction.is_none() && r.unit.target == target)
@@ -137,6 +144,8 @@ pub fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) 
                 if let Some(m) = mean(&v) {
                     p_t.push(p);
                     mean_kl.push(m);
+                    sd_kl.push(stats::sd_population(&v));
+                    seeds.push(v.len());
                 }
             }
             Fig3Curve {
@@ -145,6 +154,8 @@ pub fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) 
                 non_increasing: stats::non_increasing(&mean_kl),
                 p_t,
                 mean_kl,
+                sd_kl,
+                seeds,
             }
         })
         .collect()

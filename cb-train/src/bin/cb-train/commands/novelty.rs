@@ -9,9 +9,14 @@ use cb_train::novelty::experiment::{self, NoveltyConfig, RunOptions};
 #[derive(clap::ValueEnum, Clone, Copy, PartialEq, Eq)]
 enum Mode {
     /// 5 x 5 grid, 2 Fig. 3 classes, 1 Fig. 4 class, 1 seed, 500 images per
-    /// class (minutes; see docs/results/novelty-static.md).
+    /// class (see docs/results/novelty-static.md for its run time).
     Quick,
-    /// The paper's 9 x 9 grid, all classes, 3 seeds, all images (days).
+    /// Fig. 3 on all 10 classes x 9 retention ratios x 5 seeds, Table 1
+    /// and the never-seen classes with 3 seeds, 500 images per class
+    /// (hours; see docs/results/novelty-static.md).
+    Paper,
+    /// The paper's 9 x 9 grid for both figures, all classes, 3 seeds, all
+    /// images (days).
     Full,
 }
 
@@ -43,9 +48,12 @@ pub struct Args {
     /// Override: CB's KL weight beta.
     #[arg(long)]
     beta: Option<f64>,
-    /// Override: seeds, comma-separated.
+    /// Override: seeds of every part, comma-separated.
     #[arg(long, value_delimiter = ',')]
     seeds: Option<Vec<u64>>,
+    /// Override: Adam's learning rate.
+    #[arg(long)]
+    lr: Option<f64>,
     /// Override: target classes of both figures, comma-separated; `none`
     /// runs neither figure (only the never-seen classes).
     #[arg(long, value_delimiter = ',')]
@@ -64,6 +72,7 @@ pub struct Args {
 fn config(a: &Args) -> Result<NoveltyConfig> {
     let mut cfg = match a.mode {
         Mode::Quick => NoveltyConfig::quick(&a.dataset),
+        Mode::Paper => NoveltyConfig::paper(&a.dataset),
         Mode::Full => NoveltyConfig::full(&a.dataset),
     };
     if let Some(e) = a.epochs {
@@ -77,6 +86,10 @@ fn config(a: &Args) -> Result<NoveltyConfig> {
     }
     if let Some(s) = &a.seeds {
         cfg.seeds = s.clone();
+        cfg.fig3_seeds = s.clone();
+    }
+    if let Some(lr) = a.lr {
+        cfg.lr = lr;
     }
     if let Some(t) = &a.targets {
         let t = classes("--targets", t)?;
@@ -116,6 +129,7 @@ pub fn run(a: Args) -> Result<()> {
     let cfg = config(&a)?;
     let mode_name = match a.mode {
         Mode::Quick => "quick",
+        Mode::Paper => "paper",
         Mode::Full => "full",
     };
     let opts = RunOptions {
