@@ -155,6 +155,23 @@ impl Default for BoxDistraction {
     }
 }
 
+/// How the board is divided into rooms.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+pub enum Layout {
+    /// One open room: every cell is free (the default).
+    #[default]
+    Open,
+    /// Four rooms: a wall along the middle row and the middle column
+    /// (`grid / 2`), each of its four arms with one doorway at its middle.
+    /// Walls are drawn as full cells of [`WALL_VALUE`] and cannot be entered.
+    FourRooms,
+}
+
+/// Pixel value of a wall cell.
+pub const WALL_VALUE: f32 = 0.3;
+
 /// Everything that defines a world; see the module documentation for the
 /// defaults and why they were chosen.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -174,6 +191,12 @@ pub struct WorldConfig {
     pub onset: Onset,
     /// What the distraction looks like.
     pub boxes: BoxDistraction,
+    /// Walls (default: none).
+    pub layout: Layout,
+    /// A new item appears at least this Manhattan distance, in cells, from
+    /// the agent (default 0: anywhere but the agent's cell); where no free
+    /// cell is that far, on any free cell.
+    pub item_min_distance: u32,
 }
 
 impl Default for WorldConfig {
@@ -185,6 +208,8 @@ impl Default for WorldConfig {
             episode_steps: 3000,
             onset: Onset::None,
             boxes: BoxDistraction::default(),
+            layout: Layout::Open,
+            item_min_distance: 0,
         }
     }
 }
@@ -203,6 +228,27 @@ impl WorldConfig {
     /// Number of cells on the board.
     pub fn cells(&self) -> usize {
         self.grid as usize * self.grid as usize
+    }
+
+    /// Whether cell `[row, col]` is a wall.
+    pub fn is_wall(&self, [row, col]: [u32; 2]) -> bool {
+        match self.layout {
+            Layout::Open => false,
+            Layout::FourRooms => {
+                let m = self.grid / 2;
+                // The doorways: the middle of each arm of the wall cross.
+                let door = |v: u32| v == m / 2 || v == (m + self.grid) / 2;
+                (row == m && !door(col)) || (col == m && !door(row))
+            }
+        }
+    }
+
+    /// Number of cells the agent can stand on.
+    pub fn free_cells(&self) -> usize {
+        (0..self.grid)
+            .flat_map(|r| (0..self.grid).map(move |c| [r, c]))
+            .filter(|&cell| !self.is_wall(cell))
+            .count()
     }
 
     /// Check every setting.
@@ -251,6 +297,15 @@ impl WorldConfig {
         }
         if !(b.std.is_finite() && b.std >= 0.0) {
             return bad(ConfigError::BoxStd(b.std));
+        }
+        if self.layout == Layout::FourRooms && self.grid < 5 {
+            return bad(ConfigError::RoomsGrid(self.grid));
+        }
+        if u64::from(self.item_min_distance) > 2 * u64::from(self.grid - 1) {
+            return bad(ConfigError::ItemDistance {
+                distance: self.item_min_distance,
+                grid: self.grid,
+            });
         }
         Ok(())
     }
@@ -310,6 +365,17 @@ pub enum ConfigError {
     /// Box noise std negative or not finite.
     #[error("box noise std {0} is not a standard deviation")]
     BoxStd(f32),
+    /// Four rooms on a board too small for them.
+    #[error("four rooms need a board of at least 5 x 5 cells, not {0}")]
+    RoomsGrid(u32),
+    /// An item distance no two cells of the board are apart.
+    #[error("item_min_distance {distance} exceeds the {grid} x {grid} board's diameter")]
+    ItemDistance {
+        /// The distance given.
+        distance: u32,
+        /// Board side.
+        grid: u32,
+    },
     /// `n` worlds on `threads` threads, one of them 0.
     #[error("{worlds} worlds on {threads} threads: both must be at least 1")]
     Batch {
@@ -354,5 +420,13 @@ pub enum WorldError {
         col: u32,
         /// Board side.
         grid: u32,
+    },
+    /// A step count at or past the episode's end.
+    #[error("step {steps} is not inside an episode of {episode} steps")]
+    StepsBeyondEpisode {
+        /// The step count given.
+        steps: u32,
+        /// Steps per episode.
+        episode: u32,
     },
 }

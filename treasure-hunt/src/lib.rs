@@ -42,8 +42,8 @@ mod vec_world;
 mod world;
 
 pub use config::{
-    Action, BoxDistraction, ConfigError, MAX_CELL_PX, MAX_GRID, Onset, UnknownOnset, WorldConfig,
-    WorldError,
+    Action, BoxDistraction, ConfigError, Layout, MAX_CELL_PX, MAX_GRID, Onset, UnknownOnset,
+    WALL_VALUE, WorldConfig, WorldError,
 };
 pub use noise::Gaussian;
 #[cfg(feature = "std")]

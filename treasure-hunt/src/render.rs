@@ -3,7 +3,7 @@
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-use crate::config::{BoxDistraction, WorldConfig};
+use crate::config::{BoxDistraction, Layout, WALL_VALUE, WorldConfig};
 use crate::noise::Gaussian;
 
 /// Pixel value of the agent's disc.
@@ -54,6 +54,15 @@ fn stamp(
 /// given. `img` must hold `cfg.obs_len()` values (checked by the caller).
 pub fn board(img: &mut [f32], cfg: &WorldConfig, agent: [u32; 2], item: Option<[u32; 2]>) {
     img.fill(0.0);
+    if cfg.layout != Layout::Open {
+        for row in 0..cfg.grid {
+            for col in 0..cfg.grid {
+                if cfg.is_wall([row, col]) {
+                    stamp(img, cfg, [row, col], WALL_VALUE, |_, _, _| true);
+                }
+            }
+        }
+    }
     if let Some(item) = item {
         stamp(img, cfg, item, ITEM_VALUE, in_triangle);
     }

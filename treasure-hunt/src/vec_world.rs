@@ -28,6 +28,19 @@ impl VecWorld {
         Ok(Self { worlds, threads })
     }
 
+    /// Spread the copies' episode ends over time: copy `i` is set
+    /// `i * episode_steps / len()` steps into its first episode, so the
+    /// copies' episodes end one after another instead of on the same step
+    /// (the first episode of each copy is shorter, none is longer).
+    pub fn stagger(&mut self) -> Result<(), WorldError> {
+        let n = self.worlds.len() as u64;
+        for (i, w) in self.worlds.iter_mut().enumerate() {
+            let len = u64::from(w.config().episode_steps);
+            w.set_steps((i as u64 * len / n) as u32)?;
+        }
+        Ok(())
+    }
+
     /// Number of copies.
     pub fn len(&self) -> usize {
         self.worlds.len()

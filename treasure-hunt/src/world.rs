@@ -3,7 +3,7 @@
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-use crate::config::{Action, MAX_GRID, Onset, WorldConfig, WorldError};
+use crate::config::{Action, Layout, MAX_GRID, Onset, WorldConfig, WorldError};
 use crate::render;
 
 /// Words of the visited bit set: one bit per cell of the largest board.
@@ -34,6 +34,10 @@ pub struct StepInfo {
     pub distracted: bool,
     /// The finished episode's statistics when `done`.
     pub episode: Option<EpisodeStats>,
+    /// The agent's cell in the observation returned with this step.
+    pub agent: [u32; 2],
+    /// Whether that observation shows the item.
+    pub item_visible: bool,
 }
 
 /// One Treasure Hunt board. Construction validates the configuration, so
@@ -86,6 +90,9 @@ impl World {
     pub fn reset(&mut self) {
         let g = self.cfg.grid;
         self.agent = [self.rng.random_range(0..g), self.rng.random_range(0..g)];
+        while self.cfg.is_wall(self.agent) {
+            self.agent = [self.rng.random_range(0..g), self.rng.random_range(0..g)];
+        }
         self.item = self.free_cell();
         self.still = 0;
         self.t = 0;
@@ -136,6 +143,20 @@ impl World {
         self.t
     }
 
+    /// Set the steps taken in the current episode to `t` (below the
+    /// episode length), e.g. to spread the episode ends of parallel worlds
+    /// over time; nothing else changes.
+    pub fn set_steps(&mut self, t: u32) -> Result<(), WorldError> {
+        if t >= self.cfg.episode_steps {
+            return Err(WorldError::StepsBeyondEpisode {
+                steps: t,
+                episode: self.cfg.episode_steps,
+            });
+        }
+        self.t = t;
+        Ok(())
+    }
+
     /// Whether the current frame carries the distraction.
     pub fn is_distracted(&self) -> bool {
         self.distracted
@@ -147,10 +168,10 @@ impl World {
         dr * dr + dc * dc <= self.cfg.visibility * self.cfg.visibility
     }
 
-    /// Share of the board visited so far in this episode.
+    /// Share of the board's free cells visited so far in this episode.
     pub fn coverage(&self) -> f32 {
         let seen: u32 = self.visited.iter().map(|w| w.count_ones()).sum();
-        seen as f32 / self.cfg.cells() as f32
+        seen as f32 / self.cfg.free_cells() as f32
     }
 
     /// Take one step. At the step limit the episode's statistics are
@@ -162,7 +183,7 @@ impl World {
             (i64::from(self.agent[0]) + dr).clamp(0, g - 1) as u32,
             (i64::from(self.agent[1]) + dc).clamp(0, g - 1) as u32,
         ];
-        if to == self.agent {
+        if to == self.agent || self.cfg.is_wall(to) {
             self.still = self.still.saturating_add(1);
         } else {
             self.still = 0;
@@ -185,6 +206,8 @@ impl World {
                 done: false,
                 distracted: self.distracted,
                 episode: None,
+                agent: self.agent,
+                item_visible: self.item_visible(),
             };
         }
         let stats = EpisodeStats {
@@ -199,6 +222,8 @@ impl World {
             done: true,
             distracted: self.distracted,
             episode: Some(stats),
+            agent: self.agent,
+            item_visible: self.item_visible(),
         }
     }
 
@@ -246,8 +271,34 @@ impl World {
         }
     }
 
-    /// A uniformly random cell other than the agent's.
+    /// A uniformly random free cell other than the agent's, at least
+    /// `item_min_distance` from it where there is one.
     fn free_cell(&mut self) -> [u32; 2] {
+        if self.cfg.layout == Layout::Open && self.cfg.item_min_distance == 0 {
+            return self.any_other_cell();
+        }
+        let g = self.cfg.grid;
+        let [ar, ac] = self.agent;
+        let eligible = |cell: [u32; 2], far: bool| {
+            let d = cell[0].abs_diff(ar) + cell[1].abs_diff(ac);
+            cell != [ar, ac] && !self.cfg.is_wall(cell) && (!far || d >= self.cfg.item_min_distance)
+        };
+        let cells = || (0..g).flat_map(move |r| (0..g).map(move |c| [r, c]));
+        let far = cells().any(|c| eligible(c, true));
+        let count = cells().filter(|&c| eligible(c, far)).count();
+        if count == 0 {
+            return self.any_other_cell();
+        }
+        let k = self.rng.random_range(0..count);
+        cells()
+            .filter(|&c| eligible(c, far))
+            .nth(k)
+            .unwrap_or(self.agent)
+    }
+
+    /// A uniformly random cell other than the agent's, walls ignored (the
+    /// open board's rule).
+    fn any_other_cell(&mut self) -> [u32; 2] {
         let g = self.cfg.grid;
         let n = g * g;
         let agent = self.agent[0] * g + self.agent[1];

@@ -2,7 +2,8 @@
 //! errors.
 
 use treasure_hunt::{
-    Action, BoxDistraction, Onset, StepInfo, VecWorld, World, WorldConfig, WorldError,
+    Action, BoxDistraction, Layout, Onset, StepInfo, VecWorld, WALL_VALUE, World, WorldConfig,
+    WorldError,
 };
 
 /// The tests' board: 8 x 8 cells of 3 pixels (24 x 24), fixed here so the
@@ -312,4 +313,122 @@ fn onset_names_parse_as_every_command_spells_them() {
     for o in [Onset::None, Onset::MOVEMENT, Onset::LOCATION] {
         assert_eq!(o.name().parse::<Onset>(), Ok(o));
     }
+}
+
+fn rooms() -> WorldConfig {
+    WorldConfig {
+        grid: 9,
+        layout: Layout::FourRooms,
+        ..board()
+    }
+}
+
+#[test]
+fn four_rooms_have_walls_with_one_door_per_arm_that_block_and_are_drawn() {
+    let cfg = rooms();
+    // The cross at row and column 4, doors at 2 and 6 on each arm.
+    let walls: Vec<[u32; 2]> = (0..9)
+        .flat_map(|r| (0..9).map(move |c| [r, c]))
+        .filter(|&c| cfg.is_wall(c))
+        .collect();
+    assert_eq!(walls.len(), 17 - 4);
+    for door in [[4, 2], [4, 6], [2, 4], [6, 4]] {
+        assert!(!cfg.is_wall(door), "{door:?}");
+    }
+    assert_eq!(cfg.free_cells(), 81 - 13);
+    let mut w = World::new(cfg, 3).unwrap();
+    // Against the wall at row 4: moving down stays; through the door passes.
+    w.place([3, 0], [0, 8]).unwrap();
+    let s = w.step(Action::Down);
+    assert_eq!((w.agent(), s.agent), ([3, 0], [3, 0]));
+    w.place([3, 2], [0, 8]).unwrap();
+    w.step(Action::Down);
+    assert_eq!(w.agent(), [4, 2]);
+    // A wall cell is drawn as WALL_VALUE over the whole cell.
+    let f = w.frame();
+    let side = cfg.image_side();
+    let px = cfg.cell_px as usize;
+    assert!((0..px).all(|y| f[(4 * px + y) * side] == WALL_VALUE));
+    // Episodes never put the agent or the item on a wall.
+    for _ in 0..3000 {
+        w.step(Action::Stay);
+        assert!(!cfg.is_wall(w.agent()) && !cfg.is_wall(w.item()));
+    }
+    let mut agents = 0;
+    for seed in 0..200 {
+        let w = World::new(cfg, seed).unwrap();
+        agents += usize::from(!cfg.is_wall(w.agent()) && !cfg.is_wall(w.item()));
+    }
+    assert_eq!(agents, 200);
+    // Coverage counts free cells only.
+    let w = World::new(cfg, 1).unwrap();
+    assert!((w.coverage() - 1.0 / 68.0).abs() < 1e-6);
+}
+
+#[test]
+fn items_appear_at_least_the_minimum_distance_away() {
+    let cfg = WorldConfig {
+        item_min_distance: 6,
+        ..board()
+    };
+    let mut w = World::new(cfg, 5).unwrap();
+    for _ in 0..50 {
+        let a = w.agent();
+        let it = w.item();
+        // walk onto the item by placing it next to the agent and stepping
+        let next = if a[1] < 7 {
+            [a[0], a[1] + 1]
+        } else {
+            [a[0], a[1] - 1]
+        };
+        w.place(a, next).unwrap();
+        let s = w.step(if a[1] < 7 {
+            Action::Right
+        } else {
+            Action::Left
+        });
+        assert_eq!(s.reward, 1.0, "item at {it:?}");
+        let (b, i) = (w.agent(), w.item());
+        assert!(
+            b[0].abs_diff(i[0]) + b[1].abs_diff(i[1]) >= 6,
+            "{b:?} {i:?}"
+        );
+        assert_eq!(s.agent, b);
+        assert_eq!(s.item_visible, w.item_visible());
+    }
+    // A distance no cell reaches is refused.
+    let far = WorldConfig {
+        item_min_distance: 15,
+        ..board()
+    };
+    assert!(World::new(far, 0).is_err());
+    let small = WorldConfig {
+        grid: 4,
+        layout: Layout::FourRooms,
+        ..board()
+    };
+    assert!(World::new(small, 0).is_err());
+}
+
+#[test]
+fn staggered_worlds_end_their_first_episodes_apart() {
+    let cfg = WorldConfig {
+        episode_steps: 40,
+        ..board()
+    };
+    let mut v = VecWorld::new(cfg, 4, 9, 1).unwrap();
+    v.stagger().unwrap();
+    let steps: Vec<u32> = v.worlds().iter().map(|w| w.steps()).collect();
+    assert_eq!(steps, [0, 10, 20, 30]);
+    let (_, info) = rollout(v, 40);
+    // Each copy ends once in 40 steps, each on its own step.
+    let ends: Vec<usize> = info
+        .iter()
+        .enumerate()
+        .filter(|(_, s)| s.done)
+        .map(|(i, _)| i / 4)
+        .collect();
+    assert_eq!(ends, [9, 19, 29, 39]);
+    let mut w = World::new(cfg, 0).unwrap();
+    assert!(w.set_steps(40).is_err());
 }
