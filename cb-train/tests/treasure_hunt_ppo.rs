@@ -4,7 +4,7 @@
 //! (Over 400 lines: one test per PPO property sharing the tiny settings
 //! and helpers at the top; split, each file would repeat them.)
 
-use cb_train::rl::config::RlConfig;
+use cb_train::rl::config::{ActorKind, RlConfig};
 use cb_train::rl::experiment::{self, ExperimentConfig};
 use cb_train::rl::exploration::{Batch, Method};
 use cb_train::rl::ppo::{self, RunSpec};
@@ -196,8 +196,10 @@ fn a_tiny_run_writes_metrics_checkpoint_and_blobs() {
     assert_eq!(rows.len(), 2);
     assert_eq!(summary.env_steps, 32);
     assert_eq!(rows[1].env_steps, 32);
-    // 16-step episodes on 2 worlds end with the second 8-step rollout
-    assert_eq!((rows[0].episodes, rows[1].episodes), (0, 2));
+    // 16-step episodes on 2 worlds, staggered by 8 steps: the second
+    // world's first episode ends in the first 8-step rollout, the first
+    // world's in the second
+    assert_eq!((rows[0].episodes, rows[1].episodes), (1, 2));
     assert!(summary.final_return.is_finite());
     assert!((0.0..=1.0).contains(&summary.final_coverage));
     assert!(
@@ -261,16 +263,24 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     let first = experiment::run(&exp, dir.path(), 2, false).unwrap();
     assert_eq!((first.total, first.run_now), (4, 4));
     assert!(first.table.contains("| sim-hash | 2 |"), "{}", first.table);
-    // every table row has as many cells as the header
-    let widths: Vec<usize> = first
-        .table
-        .lines()
-        .filter(|l| l.starts_with('|'))
-        .map(|l| l.matches('|').count())
-        .collect();
+    // every table row has as many cells as its table's header
+    let mut tables: Vec<Vec<usize>> = Vec::new();
+    let mut in_table = false;
+    for l in first.table.lines() {
+        if l.starts_with('|') {
+            if !in_table {
+                tables.push(Vec::new());
+            }
+            tables.last_mut().unwrap().push(l.matches('|').count());
+        }
+        in_table = l.starts_with('|');
+    }
+    assert_eq!(tables.len(), 2, "results and novelty tables: {tables:?}");
     assert!(
-        widths.len() >= 4 && widths.iter().all(|&w| w == widths[0]),
-        "{widths:?}"
+        tables
+            .iter()
+            .all(|t| t.len() >= 3 && t.iter().all(|&w| w == t[0])),
+        "{tables:?}"
     );
     assert!(dir.path().join("report.md").exists());
     assert!(dir.path().join("results.csv").exists());
@@ -441,10 +451,29 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
 #[test]
 fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
     let dir = tempfile::tempdir().unwrap();
-    let speeds = cb_train::rl::bench::bench(&tiny(), &[Method::Cb], 1, 2, dir.path()).unwrap();
-    let names: Vec<&str> = speeds.iter().map(|s| s.method.as_str()).collect();
-    assert_eq!(names, ["none", "cb"]);
-    assert_eq!(speeds[0].overhead, 1.0);
+    let actors = [ActorKind::CbCore, ActorKind::Burn];
+    let speeds =
+        cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &actors, 1, 2, dir.path()).unwrap();
+    let names: Vec<(&str, ActorKind)> = speeds
+        .iter()
+        .map(|s| (s.method.as_str(), s.actor))
+        .collect();
+    assert_eq!(
+        names,
+        [
+            ("none", ActorKind::CbCore),
+            ("cb", ActorKind::CbCore),
+            ("none", ActorKind::Burn),
+            ("cb", ActorKind::Burn)
+        ]
+    );
+    // Each actor's PPO alone is its own baseline.
+    assert_eq!((speeds[0].overhead, speeds[2].overhead), (1.0, 1.0));
+    assert!(
+        speeds
+            .iter()
+            .all(|s| s.rollout_share > 0.0 && s.rollout_share < 1.0)
+    );
     assert!(
         speeds
             .iter()
@@ -455,7 +484,8 @@ fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
         "CB spends time in its model"
     );
     assert!((speeds[0].overhead_within - 1.0).abs() < 0.05);
-    assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], 0, 1, dir.path()).is_err());
+    assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &actors, 0, 1, dir.path()).is_err());
+    assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &[], 1, 1, dir.path()).is_err());
 }
 
 #[test]
@@ -596,4 +626,42 @@ fn every_method_gives_the_same_blobs_with_one_or_two_workers() {
         };
         assert_eq!(read(a.path()), read(b.path()), "{run}");
     }
+}
+
+#[test]
+fn the_cb_core_actor_takes_the_burn_actors_actions() {
+    use cb_train::rl::ppo::rollout::{Actor, collect};
+    use rand::SeedableRng;
+    let cfg = tiny();
+    let net = cb_train::rl::policy::policy_net(&cfg, &burn::prelude::Device::flex(), 3).unwrap();
+    let blob = cb_train::export::to_blob(
+        &net,
+        &cb_train::obs_stats::ObsStats::new(cfg.world.obs_len()),
+        cb_core::blob::Preprocess::default(),
+    )
+    .unwrap()
+    .to_bytes()
+    .unwrap();
+    let run = |mut actor: Actor<'_>| {
+        let mut envs = VecWorld::new(cfg.world, 2, 11, 1).unwrap();
+        let mut obs = vec![0.0; 2 * cfg.world.obs_len()];
+        envs.observe(&mut obs).unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        collect(&mut actor, &mut envs, &mut obs, 24, &mut rng).unwrap()
+    };
+    let device = burn::prelude::Device::flex();
+    let core = run(Actor::core(&blob).unwrap());
+    let burn = run(Actor::Burn {
+        net: &net,
+        device: &device,
+    });
+    assert_eq!(core.actions, burn.actions);
+    assert_eq!(core.frames, burn.frames);
+    let close = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
+    assert!(close(&core.logp_old, &burn.logp_old));
+    assert!(close(&core.v_ext, &burn.v_ext) && close(&core.v_int, &burn.v_int));
+    assert!(close(&core.last_ext, &burn.last_ext));
+    // The rollout records where the agent is and whether the item shows.
+    assert_eq!(core.cells.len(), core.actions.len());
+    assert_eq!(core.item_visible.len(), core.actions.len());
 }

@@ -7,7 +7,7 @@ use serde::Serialize;
 use treasure_hunt::Onset;
 
 use crate::error::TrainError;
-use crate::rl::config::RlConfig;
+use crate::rl::config::{ActorKind, RlConfig};
 use crate::rl::exploration::Method;
 use crate::rl::ppo::{self, RunSpec};
 use crate::stats::median;
@@ -17,15 +17,20 @@ use crate::stats::median;
 pub struct Speed {
     /// Method name.
     pub method: String,
+    /// What computed the rollout's actions.
+    pub actor: ActorKind,
     /// Updates timed per round (the first of each run, a warm-up, is left out).
     pub updates: usize,
     /// Median over rounds of each round's median steps per second.
     pub steps_per_sec: f64,
     /// Each round's median steps per second.
     pub rounds: Vec<f64>,
-    /// Seconds per step relative to PPO alone (1.0 for `none`), from the
-    /// medians of separate runs: exposed to machine noise between runs.
+    /// Seconds per step relative to PPO alone with the same actor (1.0 for
+    /// `none`), from the medians of separate runs: exposed to machine noise
+    /// between runs.
     pub overhead: f64,
+    /// Share of an update's time spent collecting the rollout (median).
+    pub rollout_share: f64,
     /// Within the method's own updates, `update time / (update time - time
     /// in the exploration model)`: the same ratio measured inside each
     /// update, immune to noise between runs (median over rounds).
@@ -40,19 +45,20 @@ pub fn within_overhead(steps: f64, steps_per_sec: f64, bonus_seconds: f64) -> f6
 }
 
 /// Time `updates + 1` PPO updates of PPO alone and of every method in
-/// `methods`, in `rounds` rounds whose order rotates (so no method always
-/// runs first, on a cold machine, or last), on the location onset; run
-/// folders go under `scratch`.
+/// `methods`, with each actor of `actors`, in `rounds` rounds whose order
+/// rotates (so no variant always runs first, on a cold machine, or last), on
+/// the location onset; run folders go under `scratch`.
 pub fn bench(
     cfg: &RlConfig,
     methods: &[Method],
+    actors: &[ActorKind],
     updates: usize,
     rounds: usize,
     scratch: &Path,
 ) -> Result<Vec<Speed>, TrainError> {
-    if updates == 0 || rounds == 0 {
+    if updates == 0 || rounds == 0 || actors.is_empty() {
         return Err(TrainError::Config(
-            "bench needs at least one update and one round".into(),
+            "bench needs at least one update, one round and one actor".into(),
         ));
     }
     cfg.validate()?;
@@ -60,14 +66,21 @@ pub fn bench(
     let mut cfg = cfg.clone();
     cfg.ppo.total_steps = ((updates + 1) * cfg.ppo.envs * cfg.ppo.rollout) as u64;
     cfg.ppo.obs_norm_steps = cfg.ppo.obs_norm_steps.min(10);
-    let mut order = vec![Method::None];
-    order.extend(methods.iter().copied().filter(|&m| m != Method::None));
+    let mut methods_first = vec![Method::None];
+    methods_first.extend(methods.iter().copied().filter(|&m| m != Method::None));
+    let order: Vec<(Method, ActorKind)> = actors
+        .iter()
+        .flat_map(|&a| methods_first.iter().map(move |&m| (m, a)))
+        .collect();
+    let steps = (cfg.ppo.envs * cfg.ppo.rollout) as f64;
     let mut per_round: Vec<Vec<f64>> = vec![Vec::new(); order.len()];
     let mut within: Vec<Vec<f64>> = vec![Vec::new(); order.len()];
+    let mut rollout: Vec<Vec<f64>> = vec![Vec::new(); order.len()];
     for round in 0..rounds {
         for k in 0..order.len() {
             let i = (k + round) % order.len();
-            let m = order[i];
+            let (m, actor) = order[i];
+            cfg.ppo.actor = actor;
             let spec = RunSpec {
                 method: m,
                 onset: Onset::LOCATION,
@@ -76,34 +89,40 @@ pub fn bench(
                 progress: false,
             };
             let (_, rows) = ppo::run(&cfg, &spec)?;
-            per_round[i].push(median(
-                rows.iter().skip(1).map(|r| r.steps_per_sec).collect(),
-            ));
+            let timed = || rows.iter().skip(1);
+            per_round[i].push(median(timed().map(|r| r.steps_per_sec).collect()));
             within[i].push(median(
-                rows.iter()
-                    .skip(1)
-                    .map(|r| {
-                        let steps = (cfg.ppo.envs * cfg.ppo.rollout) as f64;
-                        within_overhead(steps, r.steps_per_sec, r.bonus_seconds)
-                    })
+                timed()
+                    .map(|r| within_overhead(steps, r.steps_per_sec, r.bonus_seconds))
+                    .collect(),
+            ));
+            rollout[i].push(median(
+                timed()
+                    .map(|r| r.rollout_seconds * r.steps_per_sec / steps)
                     .collect(),
             ));
         }
     }
-    let base = median(per_round[0].clone());
+    let base = |actor: ActorKind| {
+        order
+            .iter()
+            .position(|&(m, a)| m == Method::None && a == actor)
+            .map_or(f64::NAN, |i| median(per_round[i].clone()))
+    };
     Ok(order
         .iter()
-        .zip(per_round)
-        .zip(within)
-        .map(|((m, r), w)| {
-            let sps = median(r.clone());
+        .enumerate()
+        .map(|(i, &(m, actor))| {
+            let sps = median(per_round[i].clone());
             Speed {
                 method: m.key().into(),
+                actor,
                 updates,
                 steps_per_sec: sps,
-                rounds: r,
-                overhead: base / sps,
-                overhead_within: median(w),
+                rounds: per_round[i].clone(),
+                overhead: base(actor) / sps,
+                rollout_share: median(rollout[i].clone()),
+                overhead_within: median(within[i].clone()),
             }
         })
         .collect())

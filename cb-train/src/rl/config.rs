@@ -52,11 +52,53 @@ pub struct PpoConfig {
     /// Environment steps of the whole run (all environments together).
     pub total_steps: u64,
     /// Random-agent steps per environment that initialise the exploration
-    /// model's observation statistics (authors: 50); not counted in
-    /// `total_steps`.
+    /// model's observation statistics (OpenAI's RND code: 128 x 50 =
+    /// 6,400); not counted in `total_steps`.
     pub obs_norm_steps: usize,
+    /// Start the environments' first episodes at evenly spread step counts,
+    /// so their time-limit ends (which the agent cannot see coming) fall on
+    /// different steps instead of all on one.
+    pub stagger_resets: bool,
     /// Normalise the combined advantage in each minibatch.
     pub normalise_advantage: bool,
+    /// What computes the rollout policy's actions: `cb-core` (the exported
+    /// blob, one frame at a time, as onboard) or `burn`.
+    pub actor: ActorKind,
+}
+
+/// What computes the rollout policy's actions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActorKind {
+    /// cb-core on the policy blob exported before each rollout.
+    CbCore,
+    /// burn on the inference copy of the network.
+    Burn,
+}
+
+impl ActorKind {
+    /// Name in settings files and flags.
+    pub fn key(self) -> &'static str {
+        match self {
+            ActorKind::CbCore => "cb-core",
+            ActorKind::Burn => "burn",
+        }
+    }
+}
+
+impl std::str::FromStr for ActorKind {
+    type Err = TrainError;
+
+    fn from_str(s: &str) -> Result<Self, TrainError> {
+        [ActorKind::CbCore, ActorKind::Burn]
+            .into_iter()
+            .find(|a| a.key() == s)
+            .ok_or_else(|| TrainError::UnknownName {
+                kind: "actor",
+                name: s.into(),
+                expected: "cb-core, burn".into(),
+            })
+    }
 }
 
 impl Default for PpoConfig {
@@ -76,8 +118,10 @@ impl Default for PpoConfig {
             ext_coef: 2.0,
             int_coef: 1.0,
             total_steps: 1_000_000,
-            obs_norm_steps: 50,
+            obs_norm_steps: 6400,
+            stagger_resets: true,
             normalise_advantage: true,
+            actor: ActorKind::CbCore,
         }
     }
 }

@@ -9,6 +9,7 @@ use std::path::Path;
 use serde::Deserialize;
 
 use crate::error::TrainError;
+use crate::method::Method;
 use crate::plot::{Series, line_chart};
 use crate::rl::bench;
 use crate::rl::experiment_config::ExperimentConfig;
@@ -92,6 +93,10 @@ pub fn write_all(
         "final_distracted",
         "final_items_per_1k",
         "int_distracted_over_clean",
+        "bonus_visit_spearman",
+        "int_item_over_no_item",
+        "probe_bonus_first",
+        "probe_bonus_last",
     ])
     .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
     let mut md = String::new();
@@ -116,6 +121,7 @@ pub fn write_all(
              | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n",
         );
         let mut series = Vec::new();
+        let mut novelty_rows = String::new();
         for &method in &exp.methods {
             let mut ret = Vec::new();
             let mut cov = Vec::new();
@@ -124,6 +130,7 @@ pub fn write_all(
             let mut ratio = Vec::new();
             let mut speed = Vec::new();
             let mut within = Vec::new();
+            let (mut rho, mut item, mut probe) = (Vec::new(), Vec::new(), Vec::new());
             let mut curves: Vec<Vec<(u64, f32)>> = Vec::new();
             for &seed in &exp.seeds {
                 let Some(s) = summaries.get(&run_name(onset, method, seed)) else {
@@ -136,6 +143,9 @@ pub fn write_all(
                 dis.push(s.final_distracted);
                 items.push(s.final_items_per_1k);
                 ratio.push(r);
+                rho.push(s.bonus_visit_spearman as f32);
+                item.push(s.item_bonus_ratio);
+                probe.push(s.probe_bonus_last / s.probe_bonus_first);
                 speed.push(s.steps_per_sec as f32);
                 let per_update = (exp.rl.ppo.envs * exp.rl.ppo.rollout) as f64;
                 within.push(within_overhead(&rows, per_update));
@@ -157,6 +167,10 @@ pub fn write_all(
                     format!("{:.4}", s.final_distracted),
                     format!("{:.3}", s.final_items_per_1k),
                     format!("{r:.4}"),
+                    format!("{:.4}", s.bonus_visit_spearman),
+                    format!("{:.4}", s.item_bonus_ratio),
+                    format!("{:.6}", s.probe_bonus_first),
+                    format!("{:.6}", s.probe_bonus_last),
                 ])
                 .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
             }
@@ -172,6 +186,16 @@ pub fn write_all(
                 pm(mean_sd(&speed), 0),
                 pm(mean_sd(&within), 2),
             ));
+            if method != Method::None {
+                novelty_rows.push_str(&format!(
+                    "| {} | {} | {} | {} | {} |\n",
+                    method.key(),
+                    pm(mean_sd(&ratio), 2),
+                    pm(mean_sd(&rho), 2),
+                    pm(mean_sd(&item), 2),
+                    pm(mean_sd(&probe), 2),
+                ));
+            }
             // The seeds share the configuration, so their episodes end at the
             // same step counts; average the points all seeds reached.
             let points = curves.iter().map(Vec::len).min().unwrap_or(0);
@@ -195,6 +219,19 @@ pub fn write_all(
             }
         }
         md.push('\n');
+        if !novelty_rows.is_empty() {
+            md.push_str(
+                "Does the bonus carry novelty (raw bonus, mean ± sd over seeds): distracted / \
+                 clean frames; Spearman over cells of visits with the bonus over the last 10% of \
+                 updates (negative for a count-like bonus); frames showing the item / not; a \
+                 fixed set of 256 random-walk transitions, bonus over the last 10% of updates / \
+                 after the first (below 1 when familiar states lose their bonus).\n\n\
+                 | method | distracted / clean | visits vs bonus (Spearman) | item / no item | \
+                 probe last / first |\n| --- | ---: | ---: | ---: | ---: |\n",
+            );
+            md.push_str(&novelty_rows);
+            md.push('\n');
+        }
         if !series.is_empty() {
             let png = format!("curves-{}.png", onset.name());
             line_chart(

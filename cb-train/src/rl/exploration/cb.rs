@@ -73,6 +73,10 @@ impl Exploration for CbBonus {
         if let Some(stats) = &mut self.target_stats {
             stats.update(batch.ext_returns);
         }
+        self.score(batch)
+    }
+
+    fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
         let net = self.net.valid();
         let kl = self.kl;
         map_chunks(batch, batch.next_norm, |x| {

@@ -103,6 +103,32 @@ impl Exploration for DynamicsBonus {
     }
 
     fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        let (err, phi_obs, phi_next) = self.errors(batch)?;
+        self.cache = Some((phi_obs, phi_next));
+        Ok(err)
+    }
+
+    fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        Ok(self.errors(batch)?.0)
+    }
+
+    fn train_step(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError> {
+        self.train_on(batch, idx)
+    }
+
+    fn export(&self, stats: &ObsStats, dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
+        self.export_blobs(stats, dir)
+    }
+}
+
+/// Per transition of a rollout: the forward model's squared error, and the
+/// features of `x_t` and of `x_{t+1}` it was computed from (row-major).
+type Errors = (Vec<f32>, Vec<f32>, Vec<f32>);
+
+impl DynamicsBonus {
+    /// The forward model's squared error per transition, with the features
+    /// of `x_t` and `x_{t+1}` it used.
+    fn errors(&self, batch: &Batch<'_>) -> Result<Errors, TrainError> {
         let phi_obs = map_chunks(batch, batch.obs_norm, |x| values(head(&self.phi, x)?))?;
         let phi_next = map_chunks(batch, batch.next_norm, |x| values(head(&self.phi, x)?))?;
         let device = Device::flex();
@@ -115,11 +141,10 @@ impl Exploration for DynamicsBonus {
         );
         let goal = Tensor::<2>::from_data(TensorData::new(phi_next.clone(), [n, f]), &device);
         let err = values((model.forward(x) - goal).powi_scalar(2).mean_dim(1))?;
-        self.cache = Some((phi_obs, phi_next));
-        Ok(err)
+        Ok((err, phi_obs, phi_next))
     }
 
-    fn train_step(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError> {
+    fn train_on(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError> {
         let (phi_obs, phi_next) = self.cache.as_ref().ok_or(TrainError::Internal(
             "dynamics trained before it scored the rollout",
         ))?;
@@ -143,7 +168,7 @@ impl Exploration for DynamicsBonus {
 
     /// The feature network is a cb-core blob; the forward model is not a
     /// cb-core architecture and is left to the checkpoint.
-    fn export(&self, stats: &ObsStats, dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
+    fn export_blobs(&self, stats: &ObsStats, dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
         Ok(vec![write_blob(
             &self.phi,
             stats,

@@ -78,6 +78,11 @@ pub trait Exploration: Send {
     /// returns into its target statistics here).
     fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError>;
 
+    /// The raw bonus of every transition of `batch` as the model stands,
+    /// changing nothing (no counts, target statistics or caches): for
+    /// reading the bonus on frames that are not the rollout's.
+    fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError>;
+
     /// One optimiser step on transitions `idx` of `batch`; returns the loss
     /// (0 for a model that does not learn by gradient).
     fn train_step(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError>;

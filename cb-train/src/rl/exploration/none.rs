@@ -24,6 +24,10 @@ impl Exploration for NoBonus {
         Ok(vec![0.0; batch.len()])
     }
 
+    fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        Ok(vec![0.0; batch.len()])
+    }
+
     fn train_step(&mut self, _: &Batch<'_>, _: &[usize]) -> Result<f32, TrainError> {
         Ok(0.0)
     }

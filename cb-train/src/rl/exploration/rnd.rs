@@ -41,6 +41,10 @@ impl Exploration for RndBonus {
     }
 
     fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        self.score(batch)
+    }
+
+    fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
         let scorer = self.pair.scorer();
         map_chunks(batch, batch.next_norm, |x| values(scorer.errors(x)?))
     }

@@ -51,6 +51,17 @@ impl Exploration for SimHashBonus {
         Ok(out)
     }
 
+    /// Each frame's bonus were it seen once more (its count plus one),
+    /// without recording it.
+    fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
+        let len = batch.side * batch.side;
+        batch
+            .next_obs
+            .chunks_exact(len)
+            .map(|frame| Ok(self.hash.bonus(frame)? as f32))
+            .collect()
+    }
+
     fn train_step(&mut self, _: &Batch<'_>, _: &[usize]) -> Result<f32, TrainError> {
         Ok(0.0)
     }

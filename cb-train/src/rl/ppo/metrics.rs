@@ -25,6 +25,9 @@ pub struct UpdateRow {
     /// Seconds of this update spent scoring and training the exploration
     /// model (the rest is the rollout and PPO itself).
     pub bonus_seconds: f64,
+    /// Seconds of this update spent collecting the rollout (acting and
+    /// stepping the worlds).
+    pub rollout_seconds: f64,
     /// Episodes finished so far.
     pub episodes: usize,
     /// Mean extrinsic return of the episodes that ended in this update.
@@ -41,6 +44,13 @@ pub struct UpdateRow {
     pub int_clean: f32,
     /// Share of this rollout's frames that were distracted.
     pub distracted_share: f32,
+    /// Mean raw intrinsic reward on frames `x_{t+1}` showing the item.
+    pub int_item: f32,
+    /// Mean raw intrinsic reward on frames not showing it.
+    pub int_no_item: f32,
+    /// Mean raw bonus of the fixed probe transitions after this update's
+    /// training ([`super::diagnostics::ProbeFrames`]).
+    pub probe_bonus: f32,
     /// Mean coverage of the current episodes at the rollout's end.
     pub coverage: f32,
     /// Mean clipped-surrogate loss.
@@ -88,6 +98,20 @@ pub struct RunSummary {
     /// Items per 1,000 steps over the last 10% of updates.
     #[serde(deserialize_with = "null_as_nan")]
     pub final_items_per_1k: f32,
+    /// Spearman correlation over cells of visits with the late bonus
+    /// ([`super::diagnostics::CellBonus`]; negative for a count-like bonus).
+    #[serde(default = "nan", deserialize_with = "null_as_nan_f64")]
+    pub bonus_visit_spearman: f64,
+    /// Over the last 10% of updates: mean raw bonus on frames showing the
+    /// item over frames not showing it.
+    #[serde(default = "nan32", deserialize_with = "null_as_nan")]
+    pub item_bonus_ratio: f32,
+    /// Mean probe bonus after the first update.
+    #[serde(default = "nan32", deserialize_with = "null_as_nan")]
+    pub probe_bonus_first: f32,
+    /// Mean probe bonus over the last 10% of updates.
+    #[serde(default = "nan32", deserialize_with = "null_as_nan")]
+    pub probe_bonus_last: f32,
     /// Files written.
     pub files: Vec<PathBuf>,
 }
@@ -95,6 +119,21 @@ pub struct RunSummary {
 /// serde_json writes a NaN as `null`; read it back as NaN.
 fn null_as_nan<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
     Ok(Option::<f32>::deserialize(d)?.unwrap_or(f32::NAN))
+}
+
+/// [`null_as_nan`] for an `f64`.
+fn null_as_nan_f64<'de, D: serde::Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// NaN, for a summary written before a field existed.
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// NaN as an `f32`.
+fn nan32() -> f32 {
+    f32::NAN
 }
 
 /// An episode's numbers as the metrics use them: return, coverage, share

@@ -4,12 +4,15 @@
 //!
 //! [`run`] is the loop; its parts live beside it: [`rollout`] (the
 //! observation warm-up and one rollout), [`optimise`] (the epochs of
-//! minibatches of one update) and [`metrics`] (what is recorded).
+//! minibatches of one update), [`metrics`] (what is recorded) and
+//! [`diagnostics`] (whether the bonus carries novelty).
 //!
 //! Outputs in the run folder: `config.toml` (the settings), `metrics.csv`
-//! (one row per update), `summary.json`, `checkpoint/` (policy network and
-//! Adam state), and cb-core blobs `policy.cbnb` plus the exploration model's.
+//! (one row per update), `summary.json`, `cells.csv` (visits and late bonus
+//! per cell, [`diagnostics`]), `checkpoint/` (policy network and Adam
+//! state), and cb-core blobs `policy.cbnb` plus the exploration model's.
 
+pub mod diagnostics;
 pub mod metrics;
 pub mod optimise;
 pub mod rollout;
@@ -30,7 +33,7 @@ use crate::error::TrainError;
 use crate::json_file::write_json;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
-use crate::rl::config::RlConfig;
+use crate::rl::config::{ActorKind, RlConfig};
 use crate::rl::exploration::{self, Batch, Exploration, Method, write_blob};
 use crate::rl::gae::{Stream, gae};
 use crate::rl::policy;
@@ -76,12 +79,22 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     let mut explorer: Box<dyn Exploration> = exploration::build(spec.method, &cfg, spec.seed)?;
     let mut rng = StdRng::seed_from_u64(spec.seed ^ 0x9E37_79B9);
     let mut envs = VecWorld::new(cfg.world, n, spec.seed.wrapping_mul(1_000_003), 1)?;
-    // Exploration statistics from a random agent on separate worlds.
+    if p.stagger_resets {
+        envs.stagger()?;
+    }
+    // Exploration statistics from a random agent on separate worlds, whose
+    // actions come from a generator of their own: runs of one seed share
+    // the worlds, the networks and the rollout's action stream whatever
+    // the method.
     let mut stats = if explorer.uses_normalised() {
-        rollout::warm_up_stats(cfg.world, n, spec.seed, p.obs_norm_steps, &mut rng)?
+        let mut warm_rng = StdRng::seed_from_u64(spec.seed ^ 0x57A7_0001);
+        rollout::warm_up_stats(cfg.world, n, spec.seed, p.obs_norm_steps, &mut warm_rng)?
     } else {
         ObsStats::new(len)
     };
+    let probe = diagnostics::ProbeFrames::new(cfg.world, spec.seed)?;
+    let mut cell_bonus = diagnostics::CellBonus::new(cfg.world.grid as usize);
+    let late_from = updates.saturating_sub((updates / 10).max(1));
     let mut scaler = IntrinsicScaler::new(n, p.gamma_int);
     let mut obs = vec![0.0; n * len];
     envs.observe(&mut obs)?;
@@ -95,7 +108,20 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     let mut last_episodes: Vec<Episode> = Vec::new();
     for update in 0..updates {
         let t0 = Instant::now();
-        let r = rollout::collect(&net.valid(), &mut envs, &mut obs, t_len, &mut rng, &infer)?;
+        let valid = net.valid();
+        let blob;
+        let mut actor = match p.actor {
+            ActorKind::CbCore => {
+                blob = policy_blob(&valid, len, cfg.bonus.clip)?;
+                rollout::Actor::core(&blob)?
+            }
+            ActorKind::Burn => rollout::Actor::Burn {
+                net: &valid,
+                device: &infer,
+            },
+        };
+        let r = rollout::collect(&mut actor, &mut envs, &mut obs, t_len, &mut rng)?;
+        let rollout_seconds = t0.elapsed().as_secs_f64();
         let ext = gae(
             Stream {
                 rewards: &r.r_ext,
@@ -141,6 +167,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         if explorer.uses_normalised() {
             stats.update(next_buf);
         }
+        cell_bonus.record(&r.cells, &raw_int, update >= late_from);
         let mut r_int = raw_int.clone();
         let int_scale = scaler.scale(&mut r_int);
         let int = gae(
@@ -174,6 +201,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         let losses;
         (net, losses) = optimise(net, &mut optim, explorer.as_mut(), &u, &mut rng, &device)?;
 
+        let probe_bonus = probe.mean_bonus(explorer.as_ref(), &stats, cfg.bonus.clip)?;
         episodes += r.ended.len();
         if !r.ended.is_empty() {
             last_episodes = r.ended.clone();
@@ -186,6 +214,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             seconds: start.elapsed().as_secs_f64(),
             steps_per_sec: batch as f64 / dt,
             bonus_seconds: scoring_seconds + losses.bonus_seconds,
+            rollout_seconds,
             episodes,
             episode_return: episode_mean(&r.ended, 0),
             episode_coverage: episode_mean(&r.ended, 1),
@@ -194,6 +223,9 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             int_distracted: split_mean(&raw_int, &r.distracted, true),
             int_clean: split_mean(&raw_int, &r.distracted, false),
             distracted_share: r.distracted.iter().filter(|&&d| d).count() as f32 / batch as f32,
+            int_item: split_mean(&raw_int, &r.item_visible, true),
+            int_no_item: split_mean(&raw_int, &r.item_visible, false),
+            probe_bonus,
             coverage: mean_f32(&coverage),
             policy_loss: losses.policy,
             value_loss: losses.value,
@@ -221,6 +253,17 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         .iter()
         .map(|r| r.items_per_1k)
         .collect();
+    let late = &rows[rows.len().saturating_sub(tail)..];
+    let late_mean = |f: fn(&UpdateRow) -> f32| {
+        mean_f32(
+            &late
+                .iter()
+                .map(f)
+                .filter(|v| v.is_finite())
+                .collect::<Vec<_>>(),
+        )
+    };
+    diagnostics::write_cells(&out.join("cells.csv"), &cell_bonus)?;
     let summary = RunSummary {
         method: spec.method.key().into(),
         onset: spec.onset.name().into(),
@@ -232,10 +275,28 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         final_coverage: episode_mean(&last_episodes, 1),
         final_distracted: episode_mean(&last_episodes, 2),
         final_items_per_1k: mean_f32(&tail_items),
+        bonus_visit_spearman: cell_bonus.spearman(),
+        item_bonus_ratio: late_mean(|r| r.int_item) / late_mean(|r| r.int_no_item),
+        probe_bonus_first: rows.first().map_or(f32::NAN, |r| r.probe_bonus),
+        probe_bonus_last: late_mean(|r| r.probe_bonus),
         files,
     };
     write_json(&out.join("summary.json"), &summary)?;
     Ok((summary, rows))
+}
+
+/// The policy's cb-core blob as bytes: raw [0, 1] frames (identity
+/// statistics), as `policy.cbnb` is written.
+fn policy_blob(net: &CbNet, len: usize, clip: f32) -> Result<Vec<u8>, TrainError> {
+    let blob = crate::export::to_blob(
+        net,
+        &ObsStats::new(len),
+        cb_core::blob::Preprocess {
+            clip,
+            ..cb_core::blob::Preprocess::default()
+        },
+    )?;
+    Ok(blob.to_bytes()?)
 }
 
 /// The policy's checkpoint and blob, and the exploration model's blobs;

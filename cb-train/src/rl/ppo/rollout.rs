@@ -57,6 +57,10 @@ pub struct Rollout {
     pub dones: Vec<bool>,
     /// Whether `x_{t+1}` was distracted.
     pub distracted: Vec<bool>,
+    /// Whether `x_{t+1}` shows the item.
+    pub item_visible: Vec<bool>,
+    /// The agent's cell in `x_{t+1}`.
+    pub cells: Vec<[u32; 2]>,
     /// The episodes that ended in this rollout.
     pub ended: Vec<Episode>,
     /// Extrinsic values of the frames after the rollout (the bootstrap).
@@ -65,24 +69,87 @@ pub struct Rollout {
     pub last_int: Vec<f32>,
 }
 
-/// Run `net` (the inference copy of the policy, on `device`) for `t_len`
-/// steps of `envs` from the current frames `obs`, which are left holding the
-/// frames after the rollout. Actions are sampled with `rng`.
+/// What computes the rollout policy's logits and values.
+pub enum Actor<'a> {
+    /// cb-core on the policy's exported blob, one frame at a time (the
+    /// onboard agent's forward pass; `tests/tests/core_vs_burn.rs` holds it
+    /// to burn's outputs).
+    Core {
+        /// The policy blob, loaded.
+        model: cb_core::Model<'a>,
+        /// Its scratch.
+        scratch: Vec<f32>,
+    },
+    /// burn, on the inference copy of the network, all worlds at once.
+    Burn {
+        /// The network.
+        net: &'a CbNet,
+        /// Its (non-autodiff) device.
+        device: &'a Device,
+    },
+}
+
+impl<'a> Actor<'a> {
+    /// The cb-core actor of a policy blob.
+    pub fn core(blob: &'a [u8]) -> Result<Self, TrainError> {
+        let model = cb_core::Model::from_bytes(blob)?;
+        let scratch = vec![0.0; model.scratch_len()];
+        Ok(Self::Core { model, scratch })
+    }
+
+    /// Logits (`n x actions`) and values (`n x 2`) of `n` frames of `side x
+    /// side` pixels.
+    fn eval(
+        &mut self,
+        obs: &[f32],
+        n: usize,
+        side: usize,
+    ) -> Result<(Vec<f32>, Vec<f32>), TrainError> {
+        match self {
+            Actor::Burn { net, device } => {
+                let x = Tensor::<4>::from_data(
+                    TensorData::new(obs.to_vec(), [n, 1, side, side]),
+                    *device,
+                );
+                let o = forward(net, x)?;
+                Ok((values(o.logits)?, values(o.values)?))
+            }
+            Actor::Core { model, scratch } => {
+                let (mut logits, mut vals) = (
+                    Vec::with_capacity(n * Action::COUNT),
+                    Vec::with_capacity(2 * n),
+                );
+                for frame in obs.chunks_exact(side * side).take(n) {
+                    let o = model.infer(frame, scratch)?;
+                    let (Some(l), Some(v)) = (o.policy_logits, o.values) else {
+                        return Err(TrainError::Internal("policy blob without its heads"));
+                    };
+                    if l.len() != Action::COUNT || v.len() != 2 {
+                        return Err(TrainError::Internal("policy blob of another shape"));
+                    }
+                    logits.extend_from_slice(l);
+                    vals.extend_from_slice(v);
+                }
+                Ok((logits, vals))
+            }
+        }
+    }
+}
+
+/// Run the policy (`actor`) for `t_len` steps of `envs` from the current
+/// frames `obs`, which are left holding the frames after the rollout.
+/// Actions are sampled with `rng`.
 pub fn collect(
-    net: &CbNet,
+    actor: &mut Actor<'_>,
     envs: &mut VecWorld,
     obs: &mut Vec<f32>,
     t_len: usize,
     rng: &mut StdRng,
-    device: &Device,
 ) -> Result<Rollout, TrainError> {
     let n = envs.len();
     let len = envs.obs_len();
     let side = envs.worlds().first().map_or(0, |w| w.config().image_side());
     let batch = n * t_len;
-    let policy_input = |obs: &[f32]| {
-        Tensor::<4>::from_data(TensorData::new(obs.to_vec(), [n, 1, side, side]), device)
-    };
     let mut frames = Vec::with_capacity((batch + n) * len);
     frames.extend_from_slice(obs);
     let (mut actions, mut logp_old) = (Vec::with_capacity(batch), Vec::with_capacity(batch));
@@ -92,13 +159,12 @@ pub fn collect(
         Vec::with_capacity(batch),
         Vec::with_capacity(batch),
     );
+    let (mut item_visible, mut cells) = (Vec::with_capacity(batch), Vec::with_capacity(batch));
     let mut ended = Vec::new();
     let mut next = vec![0.0; n * len];
     let mut info = vec![StepInfo::default(); n];
     for _ in 0..t_len {
-        let o = forward(net, policy_input(obs))?;
-        let logits = values(o.logits)?;
-        let vals = values(o.values)?;
+        let (logits, vals) = actor.eval(obs, n, side)?;
         let mut step_actions = Vec::with_capacity(n);
         for e in 0..n {
             let (a, lp) = sample_action(&logits[e * Action::COUNT..(e + 1) * Action::COUNT], rng);
@@ -112,6 +178,8 @@ pub fn collect(
             r_ext.push(s.reward);
             dones.push(s.done);
             distracted.push(s.distracted);
+            item_visible.push(s.item_visible);
+            cells.push(s.agent);
             if let Some(ep) = s.episode {
                 ended.push([ep.ret, ep.coverage, ep.distracted_share]);
             }
@@ -120,7 +188,7 @@ pub fn collect(
         frames.extend_from_slice(&next);
         std::mem::swap(obs, &mut next);
     }
-    let last = values(forward(net, policy_input(obs))?.values)?;
+    let (_, last) = actor.eval(obs, n, side)?;
     Ok(Rollout {
         frames,
         actions,
@@ -130,6 +198,8 @@ pub fn collect(
         r_ext,
         dones,
         distracted,
+        item_visible,
+        cells,
         ended,
         last_ext: last.iter().step_by(2).copied().collect(),
         last_int: last.iter().skip(1).step_by(2).copied().collect(),

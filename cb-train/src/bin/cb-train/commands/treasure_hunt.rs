@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use cb_train::rl::config::{DEFAULT_MAX_MEMORY_MIB, RlConfig};
+use cb_train::rl::config::{ActorKind, DEFAULT_MAX_MEMORY_MIB, RlConfig};
 use cb_train::rl::experiment::{self, ExperimentConfig};
 use cb_train::rl::exploration::Method;
 use treasure_hunt::Onset;
@@ -69,6 +69,10 @@ pub struct BenchArgs {
     /// Folder for the timed runs and `bench.json`.
     #[arg(long, default_value = "out/treasure-hunt-bench")]
     out: PathBuf,
+    /// What computes the rollout's actions, comma-separated (cb-core, burn):
+    /// each method runs with each.
+    #[arg(long, value_delimiter = ',', default_value = "cb-core,burn")]
+    actors: Vec<String>,
 }
 
 /// The settings file, or the defaults.
@@ -137,22 +141,35 @@ pub fn run(a: Args) -> Result<()> {
 /// Time every method and print the table (and write `bench.json`).
 pub fn bench(a: BenchArgs) -> Result<()> {
     let cfg = rl_config(a.config.as_deref())?;
-    let speeds =
-        cb_train::rl::bench::bench(&cfg, &Method::ALL, a.updates, a.rounds, &a.out.join("runs"))?;
+    let actors = a
+        .actors
+        .iter()
+        .map(|s| s.parse::<ActorKind>())
+        .collect::<Result<Vec<_>, _>>()?;
+    let speeds = cb_train::rl::bench::bench(
+        &cfg,
+        &Method::ALL,
+        &actors,
+        a.updates,
+        a.rounds,
+        &a.out.join("runs"),
+    )?;
     say!(
-        "| method | steps/s (median of rounds) | rounds | vs PPO alone (across runs) | \
-         update / (update - bonus) (within runs) |"
+        "| method | actor | steps/s (median of rounds) | rounds | vs PPO alone (across runs) | \
+         update / (update - bonus) (within runs) | rollout share |"
     );
-    say!("| --- | ---: | --- | ---: | ---: |");
+    say!("| --- | --- | ---: | --- | ---: | ---: | ---: |");
     for s in &speeds {
         let r: Vec<String> = s.rounds.iter().map(|v| format!("{v:.0}")).collect();
         say!(
-            "| {} | {:.0} | {} | {:.2}x | {:.2}x |",
+            "| {} | {} | {:.0} | {} | {:.2}x | {:.2}x | {:.0}% |",
             s.method,
+            s.actor.key(),
             s.steps_per_sec,
             r.join(", "),
             s.overhead,
-            s.overhead_within
+            s.overhead_within,
+            100.0 * s.rollout_share
         );
     }
     let path = a.out.join("bench.json");
