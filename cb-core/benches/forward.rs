@@ -2,7 +2,8 @@
 //! Atari-sized compressor and the small onboard one. Throughput is reported in
 //! multiply-accumulates, so criterion's "elem/s" reads as MAC/s.
 //!
-//! `cargo bench -p cb-core --bench forward`
+//! `cargo bench -p cb-core --bench forward` (every kernel level of
+//! [`cb_core::simd`] the machine supports, side by side)
 
 use cb_blob::random::{atari_compressor, random_blob, random_observation, small_compressor};
 use cb_core::Model;
@@ -31,22 +32,29 @@ fn forward(c: &mut Criterion) {
             model.scratch_len()
         );
         group.throughput(Throughput::Elements(model.macs() as u64));
-        group.bench_function(BenchmarkId::new("posterior_f32_obs", name), |b| {
-            b.iter(|| {
-                let p = model
-                    .posterior(black_box(&obs[..]), &mut scratch)
-                    .expect("forward");
-                black_box(p.bonus)
-            })
-        });
-        group.bench_function(BenchmarkId::new("posterior_u8_pixels", name), |b| {
-            b.iter(|| {
-                let p = model
-                    .posterior(black_box(&pixels[..]), &mut scratch)
-                    .expect("forward");
-                black_box(p.bonus)
-            })
-        });
+        // Each kernel level this machine runs, in one run (criterion's
+        // process, the cap is ours).
+        for level in cb_core::simd::supported() {
+            cb_core::simd::cap(Some(level));
+            let id = |what: &str| BenchmarkId::new(format!("{what}_{}", level.name()), name);
+            group.bench_function(id("posterior_f32_obs"), |b| {
+                b.iter(|| {
+                    let p = model
+                        .posterior(black_box(&obs[..]), &mut scratch)
+                        .expect("forward");
+                    black_box(p.bonus)
+                })
+            });
+            group.bench_function(id("posterior_u8_pixels"), |b| {
+                b.iter(|| {
+                    let p = model
+                        .posterior(black_box(&pixels[..]), &mut scratch)
+                        .expect("forward");
+                    black_box(p.bonus)
+                })
+            });
+        }
+        cb_core::simd::cap(None);
     }
     group.finish();
 

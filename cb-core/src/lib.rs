@@ -24,6 +24,8 @@
 //! - `std`: implements `std::error::Error` for [`Error`]. Nothing else.
 //! - `micromath`: faster approximate `exp`/`ln`/`sqrt`; the bonus error bound is
 //!   stated and tested in `tests/micromath_error.rs`.
+//! - `portable`: the portable kernels only, whatever the CPU supports
+//!   ([`simd`] otherwise picks AVX2 + FMA at run time where present).
 #![no_std]
 #![deny(missing_docs)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -42,6 +44,7 @@ pub mod normalise;
 mod observation;
 pub mod quant;
 mod scratch;
+pub mod simd;
 mod slots;
 
 pub use error::{Error, Owner, Result, TensorSlot};

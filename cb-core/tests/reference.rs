@@ -193,6 +193,17 @@ impl Reference<'_> {
 
 #[test]
 fn random_architectures_match_the_f64_reference() {
+    // Every kernel level this machine runs, one after the other (this is the
+    // only test of its binary, so the process-wide cap is ours).
+    for level in cb_core::simd::supported() {
+        let active = cb_core::simd::cap(Some(level));
+        println!("kernels: {}", active.name());
+        random_architectures_at_the_active_level();
+    }
+    cb_core::simd::cap(None);
+}
+
+fn random_architectures_at_the_active_level() {
     let mut rng = StdRng::seed_from_u64(2019);
     let mut worst_rel = 0.0f64;
     let mut cases = 0;

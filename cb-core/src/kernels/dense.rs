@@ -2,6 +2,7 @@
 
 use crate::blob::F32Le;
 use crate::error::{Error, Result};
+use crate::simd::Level;
 
 /// `out[j] = bias[j] + sum_i x[i] * weight[i][j]`, `weight` row-major
 /// `[x.len(), out.len()]`.
@@ -9,6 +10,21 @@ use crate::error::{Error, Result};
 /// Outputs are computed in blocks of [`BLOCK`] held in registers while every
 /// input row streams past; zero inputs (frequent after ReLU) are skipped.
 pub fn forward(x: &[f32], weight: F32Le<'_>, bias: F32Le<'_>, out: &mut [f32]) -> Result<()> {
+    forward_at(crate::simd::active(), x, weight, bias, out)
+}
+
+/// [`forward`] with the loops of `level` (a level this machine does not
+/// support runs the portable loop).
+pub fn forward_at(
+    level: Level,
+    x: &[f32],
+    weight: F32Le<'_>,
+    bias: F32Le<'_>,
+    out: &mut [f32],
+) -> Result<()> {
+    let avx2 = crate::simd::avx2(level);
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = avx2;
     let n_out = out.len();
     let needed = x.len().checked_mul(n_out).ok_or(Error::SizeOverflow)?;
     if weight.len() != needed || bias.len() != n_out {
@@ -26,6 +42,17 @@ pub fn forward(x: &[f32], weight: F32Le<'_>, bias: F32Le<'_>, out: &mut [f32]) -
         .enumerate()
     {
         let c0 = c * BLOCK;
+        #[cfg(target_arch = "x86_64")]
+        if avx2
+            && let (Ok(full), Ok(b)) = (
+                <&mut [f32; BLOCK]>::try_from(&mut *dst),
+                <&[[u8; 4]; BLOCK]>::try_from(b),
+            )
+        {
+            // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
+            *full = unsafe { super::x86::dense_block32(x, rows.clone(), c0, b) };
+            continue;
+        }
         let mut acc = [0.0f32; BLOCK];
         for (a, b) in acc.iter_mut().zip(b) {
             *a = f32::from_le_bytes(*b);
@@ -52,6 +79,43 @@ pub const BLOCK: usize = 32;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_level_matches_the_direct_sum_with_partial_blocks_and_zeros() {
+        let (n_in, n_out) = (37, 70);
+        let x: [f32; 37] = core::array::from_fn(|i| {
+            if i % 5 == 0 {
+                0.0
+            } else {
+                (i as f32 * 0.7).sin()
+            }
+        });
+        let w: [f32; 37 * 70] = core::array::from_fn(|i| (i as f32 * 0.013).cos());
+        let b: [f32; 70] = core::array::from_fn(|i| i as f32 * 0.1 - 3.0);
+        let mut wb = [0u8; 4 * 37 * 70];
+        for (c, v) in wb.chunks_exact_mut(4).zip(&w) {
+            c.copy_from_slice(&v.to_le_bytes());
+        }
+        let mut bb = [0u8; 4 * 70];
+        for (c, v) in bb.chunks_exact_mut(4).zip(&b) {
+            c.copy_from_slice(&v.to_le_bytes());
+        }
+        let mut levels = 0;
+        for level in crate::simd::supported() {
+            let mut out = [0.0f32; 70];
+            forward_at(level, &x, F32Le::new(&wb), F32Le::new(&bb), &mut out).unwrap();
+            for j in 0..n_out {
+                let want = b[j] + (0..n_in).map(|i| x[i] * w[i * n_out + j]).sum::<f32>();
+                assert!(
+                    (out[j] - want).abs() < 1e-5,
+                    "{level:?} [{j}] {} vs {want}",
+                    out[j]
+                );
+            }
+            levels += 1;
+        }
+        assert!(levels >= 1);
+    }
 
     fn le(v: &[f32]) -> [u8; 24] {
         let mut b = [0u8; 24];

@@ -8,11 +8,12 @@
 
 use crate::blob::F32Le;
 use crate::error::{Error, Result};
+use crate::simd::Level;
 
 /// Columns per packed panel.
 pub const NR: usize = 16;
 /// Rows of `A` processed together.
-const MR: usize = 4;
+pub(super) const MR: usize = 4;
 
 /// A weight or output row the checked lengths promise is missing.
 const GEMM_ROWS: Error = Error::KernelLength { what: "gemm rows" };
@@ -35,6 +36,23 @@ pub fn gemm_bias(
     n: usize,
     out: &mut [f32],
 ) -> Result<()> {
+    gemm_bias_at(crate::simd::active(), a, bias, m, k, packed, n, out)
+}
+
+/// [`gemm_bias`] with the register tiles of `level` (a level this machine
+/// does not support runs the portable tiles).
+#[allow(clippy::too_many_arguments)]
+pub fn gemm_bias_at(
+    level: Level,
+    a: F32Le<'_>,
+    bias: F32Le<'_>,
+    m: usize,
+    k: usize,
+    packed: &[[f32; NR]],
+    n: usize,
+    out: &mut [f32],
+) -> Result<()> {
+    let avx2 = crate::simd::avx2(level);
     let a_len = m.checked_mul(k).ok_or(Error::SizeOverflow)?;
     let out_len = m.checked_mul(n).ok_or(Error::SizeOverflow)?;
     let b_rows = packed_rows(k, n).ok_or(Error::SizeOverflow)?;
@@ -75,12 +93,28 @@ pub fn gemm_bias(
             for o in outs.iter_mut() {
                 *o = out_rows.next().ok_or(GEMM_ROWS)?;
             }
-            tile4(block, packed, k, n, outs);
+            if avx2 {
+                // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    super::x86::tile4(block, packed, k, n, outs)
+                }
+            } else {
+                tile4(block, packed, k, n, outs);
+            }
             r += MR;
         } else {
             let (row, b) = rows.next().ok_or(GEMM_ROWS)?;
             let o = out_rows.next().ok_or(GEMM_ROWS)?;
-            tile1(row, b, packed, k, o);
+            if avx2 {
+                // SAFETY: as above.
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    super::x86::tile1(row, b, packed, k, o)
+                }
+            } else {
+                tile1(row, b, packed, k, o);
+            }
             r += 1;
         }
     }
@@ -177,26 +211,29 @@ mod tests {
             le(&bias[..m], &mut bias_bytes);
             let mut packed = [[0.0f32; NR]; 64];
             pack(&b[..k * n], k, n, &mut packed);
-            let mut out = [0.0f32; 512];
-            gemm_bias(
-                F32Le::new(&a_bytes[..4 * m * k]),
-                F32Le::new(&bias_bytes[..4 * m]),
-                m,
-                k,
-                &packed,
-                n,
-                &mut out,
-            )
-            .unwrap();
-            for r in 0..m {
-                for c in 0..n {
-                    let want: f32 =
-                        bias[r] + (0..k).map(|i| a[r * k + i] * b[i * n + c]).sum::<f32>();
-                    let got = out[r * n + c];
-                    assert!(
-                        (got - want).abs() < 1e-5,
-                        "({m},{k},{n}) [{r}][{c}]: {got} vs {want}"
-                    );
+            for level in crate::simd::supported() {
+                let mut out = [0.0f32; 512];
+                gemm_bias_at(
+                    level,
+                    F32Le::new(&a_bytes[..4 * m * k]),
+                    F32Le::new(&bias_bytes[..4 * m]),
+                    m,
+                    k,
+                    &packed,
+                    n,
+                    &mut out,
+                )
+                .unwrap();
+                for r in 0..m {
+                    for c in 0..n {
+                        let want: f32 =
+                            bias[r] + (0..k).map(|i| a[r * k + i] * b[i * n + c]).sum::<f32>();
+                        let got = out[r * n + c];
+                        assert!(
+                            (got - want).abs() < 1e-5,
+                            "{level:?} ({m},{k},{n}) [{r}][{c}]: {got} vs {want}"
+                        );
+                    }
                 }
             }
         }

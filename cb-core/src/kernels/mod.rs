@@ -1,5 +1,7 @@
 //! The compute kernels, one per file, as plain functions over slices (the
-//! TensorFlow Lite Micro "reference kernel" shape). Each takes borrowed weights
+//! TensorFlow Lite Micro "reference kernel" shape); the GEMM tiles and the
+//! dense layer also have AVX2 + FMA versions (`x86.rs`) that
+//! [`crate::simd`] picks at run time. Each takes borrowed weights
 //! ([`crate::blob::F32Le`]) and caller-owned buffers; none allocates.
 //!
 //! Shape checks happen once, at load time; the kernels still never index out of
@@ -13,3 +15,5 @@ pub mod activation;
 pub mod conv2d;
 pub mod dense;
 pub mod gemm;
+#[cfg(target_arch = "x86_64")]
+mod x86;
