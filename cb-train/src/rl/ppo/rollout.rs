@@ -75,8 +75,8 @@ pub enum Actor<'a> {
     /// onboard agent's forward pass; `tests/tests/core_vs_burn.rs` holds it
     /// to burn's outputs).
     Core {
-        /// The policy blob, loaded.
-        model: cb_core::Model<'a>,
+        /// The policy blob, loaded (boxed: a loaded model is a large value).
+        model: Box<cb_core::Model<'a>>,
         /// Its scratch.
         scratch: Vec<f32>,
     },
@@ -92,7 +92,7 @@ pub enum Actor<'a> {
 impl<'a> Actor<'a> {
     /// The cb-core actor of a policy blob.
     pub fn core(blob: &'a [u8]) -> Result<Self, TrainError> {
-        let model = cb_core::Model::from_bytes(blob)?;
+        let model = Box::new(cb_core::Model::from_bytes(blob)?);
         let scratch = vec![0.0; model.scratch_len()];
         Ok(Self::Core { model, scratch })
     }
