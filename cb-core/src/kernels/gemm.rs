@@ -10,10 +10,8 @@ use crate::blob::F32Le;
 use crate::error::{Error, Result};
 use crate::simd::Level;
 
-/// Columns per packed panel.
-pub const NR: usize = 16;
-/// Rows of `A` processed together.
-pub(super) const MR: usize = 4;
+use super::panel::MR;
+pub use super::panel::NR;
 
 /// A weight or output row the checked lengths promise is missing.
 const GEMM_ROWS: Error = Error::KernelLength { what: "gemm rows" };

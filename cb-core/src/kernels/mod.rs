@@ -15,5 +15,6 @@ pub mod activation;
 pub mod conv2d;
 pub mod dense;
 pub mod gemm;
+mod panel;
 #[cfg(target_arch = "x86_64")]
 mod x86;

@@ -11,7 +11,7 @@ use core::arch::x86_64::{
     __m256, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps,
 };
 
-use super::gemm::{MR, NR};
+use super::panel::{MR, NR};
 
 /// Eight lanes from `v[at..at + 8]` of a 16-lane row.
 #[inline(always)]
