@@ -112,8 +112,17 @@ fn read(p: &Path) -> Result<Vec<u8>> {
 }
 
 /// Run `scenario` with two blobs and record its figures.
+///
+/// The f32 figures are those of cb-core's portable kernels, which every
+/// x86-64 computes alike; the AVX2 + FMA kernels ([`cb_core::simd`]) round
+/// each multiply-add once, which can move a bonus across the trigger's
+/// threshold and keep another frame. So the kernels are capped at the
+/// portable level while recording (process-wide, lifted after).
 pub fn record(policy: &[u8], compressor: &[u8], scenario: &Scenario) -> Result<Recorded> {
-    let run = simulate(policy, compressor, scenario)?;
+    cb_core::simd::cap(Some(cb_core::simd::Level::Portable));
+    let run = simulate(policy, compressor, scenario);
+    cb_core::simd::cap(None);
+    let run = run?;
     let (msgs, stats) = decode_all(&run.stream);
     Ok(Recorded::of(&Report::from_stream(&msgs, stats)?))
 }
