@@ -15,8 +15,12 @@
 //! absolute one (counting epochs before a resume), so a resumed run goes on
 //! exactly as an uninterrupted one would.
 
+use std::borrow::Cow;
+
 use rand::{SeedableRng, rngs::StdRng};
 use rand_distr::{Distribution, StandardNormal};
+
+use crate::error::TrainError;
 
 /// SplitMix64's finaliser: a bijective mix of 64 bits.
 fn mix(mut z: u64) -> u64 {
@@ -83,6 +87,19 @@ impl PairedOrder {
 /// is not compared with another.
 pub fn position_keys(n: usize) -> Vec<u64> {
     (0..n as u64).collect()
+}
+
+/// The keys of `n` examples: `keys` when given (one per example, else an
+/// error), their positions otherwise.
+pub fn keys_or_positions(keys: Option<&[u64]>, n: usize) -> Result<Cow<'_, [u64]>, TrainError> {
+    match keys {
+        Some(k) if k.len() != n => Err(TrainError::InputShape(format!(
+            "{} keys for {n} examples",
+            k.len()
+        ))),
+        Some(k) => Ok(Cow::Borrowed(k)),
+        None => Ok(Cow::Owned(position_keys(n))),
+    }
 }
 
 #[cfg(test)]

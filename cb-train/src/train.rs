@@ -12,7 +12,7 @@ use crate::error::TrainError;
 use crate::loss::{Target, vib_loss};
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
-use crate::paired_order::{PairedOrder, position_keys};
+use crate::paired_order::{PairedOrder, keys_or_positions};
 
 /// Settings of one training run, as a burn [`Config`]: `TrainConfig::new()`
 /// gives the defaults, `with_epochs(..)` and the other builders change one
@@ -167,16 +167,7 @@ pub fn train_classifier_from(
         });
     }
     let n = labels.len();
-    let keys = match keys {
-        Some(k) if k.len() != n => {
-            return Err(TrainError::InputShape(format!(
-                "{} keys for {n} labels",
-                k.len()
-            )));
-        }
-        Some(k) => k.to_vec(),
-        None => position_keys(n),
-    };
+    let keys = keys_or_positions(keys, n)?;
     let steps_per_epoch = n.div_ceil(cfg.batch_size);
     let (mut net, mut optim, stats, mut step, epochs_before) = match resume {
         Some(r) => {

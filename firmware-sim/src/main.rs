@@ -268,12 +268,9 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
             .join(qemu::elf_name(precision));
         let fw = qemu::run(&args.qemu, &elf, &args.out.join(precision.to_string()))?;
         let (policy, compressor) = shipped::blobs(precision);
-        // The firmware runs cb-core's portable f32 kernels; the host is held
-        // to the same arithmetic (its AVX2 + FMA kernels round differently).
-        cb_core::simd::cap(Some(cb_core::simd::Level::Portable));
-        let host = simulate::simulate(policy, compressor, &scenario);
-        cb_core::simd::cap(None);
-        let host = host?;
+        // The firmware runs cb-core's portable f32 kernels: the host is held
+        // to the same arithmetic.
+        let host = simulate::simulate_portable(policy, compressor, &scenario)?;
         let cmp = qemu::compare(&host.stream, &fw.stream);
         let ok = qemu::passes(&cmp, precision);
         let sections = qemu::sections(&elf)?;

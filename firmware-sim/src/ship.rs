@@ -13,7 +13,7 @@ use treasure_hunt::{Onset, World};
 
 use crate::decode::decode_all;
 use crate::report::Report;
-use crate::simulate::simulate;
+use crate::simulate::simulate_portable;
 
 /// Figures of one recorded scenario, as the tests compare them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -111,18 +111,11 @@ fn read(p: &Path) -> Result<Vec<u8>> {
     std::fs::read(p).with_context(|| format!("reading {}", p.display()))
 }
 
-/// Run `scenario` with two blobs and record its figures.
-///
-/// The f32 figures are those of cb-core's portable kernels, which every
-/// x86-64 computes alike; the AVX2 + FMA kernels ([`cb_core::simd`]) round
-/// each multiply-add once, which can move a bonus across the trigger's
-/// threshold and keep another frame. So the kernels are capped at the
-/// portable level while recording (process-wide, lifted after).
+/// Run `scenario` with two blobs and record its figures (with cb-core's
+/// portable kernels, [`crate::simulate::simulate_portable`], so they
+/// reproduce on every x86-64).
 pub fn record(policy: &[u8], compressor: &[u8], scenario: &Scenario) -> Result<Recorded> {
-    cb_core::simd::cap(Some(cb_core::simd::Level::Portable));
-    let run = simulate(policy, compressor, scenario);
-    cb_core::simd::cap(None);
-    let run = run?;
+    let run = simulate_portable(policy, compressor, scenario)?;
     let (msgs, stats) = decode_all(&run.stream);
     Ok(Recorded::of(&Report::from_stream(&msgs, stats)?))
 }

@@ -54,6 +54,23 @@ pub struct SimRun {
     pub compressor_macs: usize,
 }
 
+/// [`simulate`] with cb-core capped at its portable f32 kernels
+/// ([`cb_core::simd`]): the arithmetic every x86-64 and the firmware share.
+/// The AVX2 + FMA kernels round each multiply-add once, which can move a
+/// bonus across the trigger's threshold and keep another frame, so recorded
+/// figures and the comparison with the firmware use this. The cap is
+/// process-wide and lifted afterwards.
+pub fn simulate_portable(
+    policy: &[u8],
+    compressor: &[u8],
+    scenario: &Scenario,
+) -> Result<SimRun, AgentError> {
+    cb_core::simd::cap(Some(cb_core::simd::Level::Portable));
+    let run = simulate(policy, compressor, scenario);
+    cb_core::simd::cap(None);
+    run
+}
+
 /// Run `scenario` with the given policy and compressor blobs.
 pub fn simulate(
     policy: &[u8],

@@ -12,7 +12,7 @@ use cb_core::blob::Architecture;
 use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
-use crate::paired_order::{PairedOrder, position_keys};
+use crate::paired_order::{PairedOrder, keys_or_positions};
 use crate::rnd::{RndPair, feature_architecture};
 use crate::train::{TrainConfig, training_device};
 
@@ -84,16 +84,7 @@ pub fn train_rnd(
     // The target is fixed: its outputs are computed once, without a graph.
     let goals = target_outputs(&pair, &normalised, [c, h, w])?;
     let outputs = usize::from(RND_OUTPUTS);
-    let keys = match keys {
-        Some(k) if k.len() != n => {
-            return Err(TrainError::InputShape(format!(
-                "{} keys for {n} images",
-                k.len()
-            )));
-        }
-        Some(k) => k.to_vec(),
-        None => position_keys(n),
-    };
+    let keys = keys_or_positions(keys, n)?;
     let schedule = PairedOrder::new(cfg.seed);
     let mut log = Vec::new();
     for epoch in 0..cfg.epochs as u64 {

@@ -111,13 +111,13 @@ pub(crate) fn map_chunks(
 
 pub(crate) use crate::export::values;
 
-/// Write one blob file.
-pub(crate) fn write_blob(
+/// A network's cb-core blob as bytes, its inputs normalised by `stats` and
+/// clipped at `clip`.
+pub(crate) fn blob_bytes(
     net: &crate::model::CbNet,
     stats: &ObsStats,
     clip: f32,
-    path: PathBuf,
-) -> Result<PathBuf, TrainError> {
+) -> Result<Vec<u8>, TrainError> {
     let blob = crate::export::to_blob(
         net,
         stats,
@@ -126,7 +126,17 @@ pub(crate) fn write_blob(
             ..cb_core::blob::Preprocess::default()
         },
     )?;
-    let bytes = blob.to_bytes()?;
+    Ok(blob.to_bytes()?)
+}
+
+/// Write one blob file.
+pub(crate) fn write_blob(
+    net: &crate::model::CbNet,
+    stats: &ObsStats,
+    clip: f32,
+    path: PathBuf,
+) -> Result<PathBuf, TrainError> {
+    let bytes = blob_bytes(net, stats, clip)?;
     crate::json_file::write_file(&path, &bytes)?;
     Ok(path)
 }

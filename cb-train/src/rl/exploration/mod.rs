@@ -18,8 +18,8 @@ pub use rnd::RndBonus;
 pub use simhash::SimHashBonus;
 
 pub use crate::method::Method;
-pub(crate) use interface::write_blob;
 pub use interface::{Batch, Exploration};
+pub(crate) use interface::{blob_bytes, write_blob};
 
 /// `method`'s exploration model for `cfg`, seeded by `seed`.
 pub fn build(

@@ -34,7 +34,7 @@ use crate::json_file::write_json;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
 use crate::rl::config::{ActorKind, RlConfig};
-use crate::rl::exploration::{self, Batch, Exploration, Method, write_blob};
+use crate::rl::exploration::{self, Batch, Exploration, Method, blob_bytes, write_blob};
 use crate::rl::gae::{Stream, gae};
 use crate::rl::policy;
 use crate::rl::reward_scale::IntrinsicScaler;
@@ -112,7 +112,8 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         let blob;
         let mut actor = match p.actor {
             ActorKind::CbCore => {
-                blob = policy_blob(&valid, len, cfg.bonus.clip)?;
+                // Raw [0, 1] frames (identity statistics), as `policy.cbnb`.
+                blob = blob_bytes(&valid, &ObsStats::new(len), cfg.bonus.clip)?;
                 rollout::Actor::core(&blob)?
             }
             ActorKind::Burn => rollout::Actor::Burn {
@@ -248,12 +249,8 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     let files = save_outputs(out, &net, &optim, explorer.as_ref(), &stats, &cfg, updates)?;
-    let tail = (rows.len() / 10).max(1);
-    let tail_items: Vec<f32> = rows[rows.len().saturating_sub(tail)..]
-        .iter()
-        .map(|r| r.items_per_1k)
-        .collect();
-    let late = &rows[rows.len().saturating_sub(tail)..];
+    // The last 10% of updates (at least one), as `cell_bonus` counted them.
+    let late = rows.get(late_from..).unwrap_or_default();
     let late_mean = |f: fn(&UpdateRow) -> f32| {
         mean_f32(
             &late
@@ -274,7 +271,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         final_return: episode_mean(&last_episodes, 0),
         final_coverage: episode_mean(&last_episodes, 1),
         final_distracted: episode_mean(&last_episodes, 2),
-        final_items_per_1k: mean_f32(&tail_items),
+        final_items_per_1k: late_mean(|r| r.items_per_1k),
         bonus_visit_spearman: cell_bonus.spearman(),
         item_bonus_ratio: late_mean(|r| r.int_item) / late_mean(|r| r.int_no_item),
         probe_bonus_first: rows.first().map_or(f32::NAN, |r| r.probe_bonus),
@@ -283,20 +280,6 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     };
     write_json(&out.join("summary.json"), &summary)?;
     Ok((summary, rows))
-}
-
-/// The policy's cb-core blob as bytes: raw [0, 1] frames (identity
-/// statistics), as `policy.cbnb` is written.
-fn policy_blob(net: &CbNet, len: usize, clip: f32) -> Result<Vec<u8>, TrainError> {
-    let blob = crate::export::to_blob(
-        net,
-        &ObsStats::new(len),
-        cb_core::blob::Preprocess {
-            clip,
-            ..cb_core::blob::Preprocess::default()
-        },
-    )?;
-    Ok(blob.to_bytes()?)
 }
 
 /// The policy's checkpoint and blob, and the exploration model's blobs;
