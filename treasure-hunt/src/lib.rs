@@ -28,7 +28,8 @@
 //! a Cortex-M4, and the whole closed loop (world + onboard agent) runs on both.
 //!
 //! ## Features
-//! - `std`: [`VecWorld`], and [`World::frame`] returning a `Vec`.
+//! - `std`: [`VecWorld`], [`World::frame`] returning a `Vec`, and the
+//!   untrained [`reference`] agents (random, scripted explorer).
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
@@ -36,6 +37,8 @@
 
 mod config;
 mod noise;
+#[cfg(feature = "std")]
+pub mod reference;
 mod render;
 #[cfg(feature = "std")]
 mod vec_world;
