@@ -99,6 +99,10 @@ fn one_conv_model_by_hand() {
     );
     assert!((want - 1.786_853).abs() < 1e-6);
     assert!((p.sigma_sum() - 2.0).abs() < 1e-5);
+    // mean part 0.5 * 1.4^2 = 0.98; variance part 0.5 * (4 - 1 - ln 4)
+    assert!((p.kl_mean_part() - 0.98).abs() < 1e-5);
+    let var_part = 0.5 * (4.0 - 1.0 - 4.0f64.ln());
+    assert!((f64::from(p.kl_variance_part()) - var_part).abs() < 1e-5);
 }
 
 /// One dense layer with every head. Input 1x1x2 as raw pixels [0, 255] with

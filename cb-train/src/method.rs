@@ -1,7 +1,8 @@
 //! The novelty measures and exploration bonuses under test, one name table
 //! for both experiments: the key used in files, folders, settings and flags
-//! (serde and clap both spell it in kebab case: `cb`, `cb-no-kl`, `rnd`,
-//! `dynamics`, `sim-hash`, `none`) and the paper's label for tables.
+//! (serde and clap both spell it in kebab case: `cb`, `cb-sigma`,
+//! `cb-no-kl`, `rnd`, `dynamics`, `sim-hash`, `none`) and the paper's label
+//! for tables.
 
 use serde::{Deserialize, Serialize};
 
@@ -25,6 +26,12 @@ pub enum Method {
     /// the prior, the compressor trained to predict the target (the label in
     /// the static experiment, the extrinsic return in PPO).
     Cb,
+    /// CB's compressor, trained exactly as for CB; bonus = the variance part
+    /// of CB's KL, `0.5 * sum(sigma^2 - 1 - ln sigma^2)`, without the mean
+    /// part `0.5 * sum(mu^2)`. The mean part carries the code's free scale
+    /// (a linear decoder undoes any rescaling of a latent dimension) and,
+    /// measured, no rarity; see `docs/results/novelty-cause.md`.
+    CbSigma,
     /// CB trained without the KL term; bonus = summed posterior sigma.
     CbNoKl,
     /// Random Network Distillation: the predictor's error.
@@ -38,8 +45,20 @@ pub enum Method {
 }
 
 impl Method {
-    /// The six of the paper's Fig. 5 (Treasure Hunt), in table order.
-    pub const ALL: [Method; 6] = [
+    /// Every method, in table order.
+    pub const ALL: [Method; 7] = [
+        Method::Cb,
+        Method::CbSigma,
+        Method::CbNoKl,
+        Method::Rnd,
+        Method::Dynamics,
+        Method::SimHash,
+        Method::None,
+    ];
+
+    /// The six of the paper's Fig. 5 (Treasure Hunt), in table order: the
+    /// default methods of `cb-train treasure-hunt`.
+    pub const FIG5: [Method; 6] = [
         Method::Cb,
         Method::CbNoKl,
         Method::Rnd,
@@ -48,13 +67,28 @@ impl Method {
         Method::None,
     ];
 
-    /// The four of the static experiment (Fig. 4, Table 1), in table order.
-    pub const STATIC: [Method; 4] = [Method::Cb, Method::CbNoKl, Method::Rnd, Method::SimHash];
+    /// The paper's four of the static experiment (Fig. 4, Table 1) and
+    /// CB-sigma (read from CB's compressor, so it costs no training), in
+    /// table order.
+    pub const STATIC: [Method; 5] = [
+        Method::Cb,
+        Method::CbSigma,
+        Method::CbNoKl,
+        Method::Rnd,
+        Method::SimHash,
+    ];
+
+    /// Whether the bonus is read from CB's compressor trained with the KL
+    /// term (CB and CB-sigma share one training in the static experiment).
+    pub fn reads_cb_compressor(self) -> bool {
+        matches!(self, Method::Cb | Method::CbSigma)
+    }
 
     /// The key in files, folders, settings and flags (serde's spelling).
     pub fn key(self) -> &'static str {
         match self {
             Method::Cb => "cb",
+            Method::CbSigma => "cb-sigma",
             Method::CbNoKl => "cb-no-kl",
             Method::Rnd => "rnd",
             Method::Dynamics => "dynamics",
@@ -67,6 +101,7 @@ impl Method {
     pub fn label(self) -> &'static str {
         match self {
             Method::Cb => "CB",
+            Method::CbSigma => "CB-sigma",
             Method::CbNoKl => "CB-noKL",
             Method::Rnd => "RND",
             Method::Dynamics => "Dynamics",
@@ -115,5 +150,12 @@ mod tests {
         }
         assert!("simhash".parse::<Method>().is_err());
         assert!("cb-nokl".parse::<Method>().is_err());
+        assert!(
+            Method::FIG5
+                .iter()
+                .chain(&Method::STATIC)
+                .all(|m| Method::ALL.contains(m))
+        );
+        assert!(!Method::FIG5.contains(&Method::CbSigma));
     }
 }

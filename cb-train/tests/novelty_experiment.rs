@@ -60,7 +60,7 @@ fn the_experiment_runs_resumes_and_reports() {
     assert_eq!(first.cells_total, 14);
     assert_eq!(first.cells_done, 14);
     assert_eq!(first.cells_run_now, 14);
-    assert_eq!(first.table1.len(), 12);
+    assert_eq!(first.table1.len(), 15);
     for e in &first.table1 {
         let s = e.sdr.expect("complete heat map");
         assert!(s.signal.is_finite() && s.distraction.is_finite(), "{e:?}");
@@ -69,12 +69,23 @@ fn the_experiment_runs_resumes_and_reports() {
         let n = e.null.expect("a null distribution of a complete map");
         assert_eq!(n.shuffles, 1000);
         assert!(n.p_value > 0.0 && n.p_value <= 1.0, "{n:?}");
-        assert!(e.paper.is_some());
+        assert_eq!(e.paper.is_some(), e.method != Method::CbSigma, "{e:?}");
     }
-    assert_eq!(first.fig3.len(), 1);
-    assert_eq!(first.fig3[0].mean_kl.len(), 2);
+    // one curve each for CB and CB-sigma, read from the same compressors:
+    // the variance part is at most the whole KL in every cell
+    assert_eq!(first.fig3.len(), 2);
+    assert_eq!(
+        first.fig3.iter().map(|c| c.method).collect::<Vec<_>>(),
+        [Method::Cb, Method::CbSigma]
+    );
+    for c in &first.fig3 {
+        assert_eq!(c.mean_kl.len(), 2);
+    }
+    for (kl, var) in first.fig3[0].mean_kl.iter().zip(&first.fig3[1].mean_kl) {
+        assert!(*var > 0.0 && var <= kl, "{var} vs {kl}");
+    }
     // never-seen class 7: every method has an AUROC over its one class
-    assert_eq!(first.heldout.len(), 4);
+    assert_eq!(first.heldout.len(), 5);
     for h in &first.heldout {
         assert_eq!(h.classes, 1, "{h:?}");
         assert!((0.0..=1.0).contains(&h.mean), "{h:?}");
@@ -93,6 +104,7 @@ fn the_experiment_runs_resumes_and_reports() {
         "heldout.csv",
         "summary.json",
         "fig3.png",
+        "fig3-cb-sigma.png",
         "fig4_box.png",
         "fig4_noise.png",
         "fig4_object.png",
@@ -119,7 +131,12 @@ fn the_experiment_runs_resumes_and_reports() {
     assert_eq!(cell.target_train_images, 9);
     assert!(cell.distracted_train_images > 200, "{cell:?}");
     assert_eq!(cell.test_images, 10);
-    assert_eq!(cell.scores.len(), 4);
+    assert_eq!(cell.scores.len(), 5);
+    // CB and CB-sigma share one training: one training time for both
+    let secs = |m: Method| cell.scores.iter().find(|s| s.method == m).unwrap().seconds;
+    assert!(secs(Method::CbSigma) >= 0.5 * secs(Method::Cb), "{cell:?}");
+    let score = |m: Method| cell.score(m).unwrap();
+    assert!(score(Method::CbSigma) <= score(Method::Cb), "{cell:?}");
 
     // A rerun computes nothing and reports the same table.
     let second = experiment::run(&cfg, &opts).unwrap();

@@ -128,7 +128,8 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
     let next_norm = stats.normalise(&r.next, 5.0);
     let b = batch(&r, &norm, &next_norm, side);
     let all: Vec<usize> = (0..b.len()).collect();
-    for method in Method::ALL {
+    assert!(cb_train::rl::exploration::build(Method::CbSigma, &cfg, 1).is_err());
+    for method in Method::FIG5 {
         let mut m = cb_train::rl::exploration::build(method, &cfg, 1).unwrap();
         assert_eq!(m.method(), method);
         let first = m.rewards(&b).unwrap();
@@ -144,7 +145,7 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
                 let again = m.rewards(&b).unwrap();
                 assert!(again.iter().zip(&first).all(|(a, f)| a < f), "{again:?}");
             }
-            Method::Rnd | Method::Dynamics | Method::Cb | Method::CbNoKl => {
+            Method::Rnd | Method::Dynamics | Method::Cb | Method::CbNoKl | Method::CbSigma => {
                 let before = m.train_step(&b, &all).unwrap();
                 let mut after = before;
                 for _ in 0..60 {
@@ -275,7 +276,16 @@ fn the_experiment_resumes_and_refuses_other_settings() {
         }
         in_table = l.starts_with('|');
     }
-    assert_eq!(tables.len(), 2, "results and novelty tables: {tables:?}");
+    assert_eq!(
+        tables.len(),
+        3,
+        "reference, results and novelty tables: {tables:?}"
+    );
+    assert!(
+        first.table.contains("| scripted explorer |"),
+        "{}",
+        first.table
+    );
     assert!(
         tables
             .iter()
@@ -302,6 +312,12 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     other.rl.ppo.lr = 5e-4;
     assert!(experiment::run(&other, dir.path(), 1, false).is_err());
     assert!(experiment::run(&exp, dir.path(), 0, false).is_err());
+    let mut static_only = exp.clone();
+    static_only.methods = vec![Method::CbSigma];
+    assert!(
+        static_only.validate().is_err(),
+        "a static reading is not a PPO method"
+    );
 }
 
 #[test]

@@ -46,6 +46,20 @@ impl Posterior<'_> {
     pub fn sigma_sum(&self) -> f32 {
         self.sigma.iter().sum()
     }
+
+    /// The mean part of the bonus, `0.5 * sum_k mu_k^2`: the nats the code's
+    /// offset from the prior's mean costs.
+    pub fn kl_mean_part(&self) -> f32 {
+        0.5 * self.mu.iter().map(|m| m * m).sum::<f32>()
+    }
+
+    /// The variance part of the bonus, `0.5 * sum_k (sigma_k^2 - 1 - ln
+    /// sigma_k^2)` (= `bonus - kl_mean_part()`): the nats the code's
+    /// precision costs. CB-sigma's bonus; it leaves out the mean part, which
+    /// carries the code's free scale (see the trainer's `Method::CbSigma`).
+    pub fn kl_variance_part(&self) -> f32 {
+        self.bonus - self.kl_mean_part()
+    }
 }
 
 /// Everything one forward pass computes; each head that the model lacks is `None`.

@@ -23,7 +23,7 @@ pub use crate::novelty::data::Prepared;
 use crate::novelty::data::{test_set, training_set};
 use crate::novelty::heldout;
 use crate::novelty::report;
-use crate::novelty::scoring::score;
+use crate::novelty::scoring::score_all;
 use crate::novelty::summary;
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -44,27 +44,27 @@ pub fn run_unit(
     let t0 = Instant::now();
     let set = training_set(cfg, data, unit)?;
     let test = test_set(data, unit)?;
-    let methods: &[Method] = if unit.distraction.is_none() {
-        &[Method::Cb]
-    } else {
-        &cfg.methods
-    };
+    // Fig. 3 cells read CB's compressor only (CB and CB-sigma, one training).
+    let methods: Vec<Method> = cfg
+        .methods
+        .iter()
+        .copied()
+        .filter(|m| unit.distraction.is_some() || m.reads_cb_compressor())
+        .collect();
     let mut scores = Vec::new();
-    for &m in methods {
-        let t = Instant::now();
-        let bonuses = score(cfg, m, unit, &set, &test)?;
-        if bonuses.iter().any(|b| !b.is_finite()) {
+    for s in score_all(cfg, &methods, unit, &set, &test)? {
+        if s.bonuses.iter().any(|b| !b.is_finite()) {
             return Err(TrainError::NonFinite {
                 what: "bonus",
-                at: format!("{} in {}", m.label(), unit.key()),
+                at: format!("{} in {}", s.method.label(), unit.key()),
             });
         }
-        let (mean, std) = mean_std(&bonuses);
+        let (mean, std) = mean_std(&s.bonuses);
         scores.push(MethodScore {
-            method: m,
+            method: s.method,
             mean,
             std,
-            seconds: t.elapsed().as_secs_f64(),
+            seconds: s.seconds,
         });
     }
     Ok(CellResult {

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::TrainError;
 use crate::novelty::config::{Method, NoveltyConfig, Unit};
 use crate::novelty::data::{Prepared, training_set};
-use crate::novelty::scoring::score;
+use crate::novelty::scoring::score_all;
 use crate::stats::auroc;
 
 /// One method's result on one held-out class.
@@ -68,9 +68,8 @@ pub fn run_cell(
     let set = training_set(cfg, data, &u)?;
     let (test, test_labels) = data.test_set_all();
     let mut scores = Vec::new();
-    for &m in &cfg.methods {
-        let t = std::time::Instant::now();
-        let bonuses = score(cfg, m, &u, &set, test)?;
+    for s in score_all(cfg, &cfg.methods, &u, &set, test)? {
+        let (m, bonuses) = (s.method, s.bonuses);
         if let Some(i) = bonuses.iter().position(|b| !b.is_finite()) {
             return Err(TrainError::NonFinite {
                 what: "bonus",
@@ -96,7 +95,7 @@ pub fn run_cell(
             auroc: auroc(&held, &others),
             mean_heldout: crate::stats::mean_or_nan(&held),
             mean_others: crate::stats::mean_or_nan(&others),
-            seconds: t.elapsed().as_secs_f64(),
+            seconds: s.seconds,
         });
     }
     Ok(HeldoutCell {

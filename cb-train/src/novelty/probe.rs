@@ -300,11 +300,10 @@ pub fn run_one(cfg: &ProbeConfig, data: &Dataset, s: &Setting) -> Result<ProbeRu
     for i in 0..test.images.count {
         let p = model.posterior(test.images.image(i), &mut scratch)?;
         let class = usize::from(test.labels[i]);
-        let kl_mu: f64 = p.mu.iter().map(|&m| 0.5 * f64::from(m * m)).sum();
         let values = [
             (Reading::Kl, f64::from(p.bonus)),
-            (Reading::KlMu, kl_mu),
-            (Reading::KlSigma, f64::from(p.bonus) - kl_mu),
+            (Reading::KlMu, f64::from(p.kl_mean_part())),
+            (Reading::KlSigma, f64::from(p.kl_variance_part())),
             (Reading::SigmaSum, f64::from(p.sigma_sum())),
             (Reading::KlMarginal, marginal.kl(p.mu, p.sigma)),
             (Reading::KlMeansFit, means_fit.kl(p.mu, p.sigma)),

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use crate::error::TrainError;
 use crate::novelty::cells::CellResult;
-use crate::novelty::config::NoveltyConfig;
+use crate::novelty::config::{Method, NoveltyConfig};
 use crate::novelty::heldout::{self, HeldoutCell};
 use crate::novelty::summary::{Summary, complete, fig3_curves, heat_map, table1_entry};
 use crate::plot::{self, HeatMap, Series};
@@ -93,39 +93,42 @@ pub fn write_all(
     }
     crate::json_file::write_csv(&cells_csv, w)?;
 
-    // Fig. 3.
+    // Fig. 3: one figure per method that reads CB's compressor.
     let fig3 = fig3_curves(cfg, results);
-    let series: Vec<Series> = fig3
-        .iter()
-        .filter(|c| !c.p_t.is_empty())
-        .map(|c| Series {
-            label: format!("class {}", c.target),
-            points: c
-                .p_t
-                .iter()
-                .copied()
-                .zip(c.mean_kl.iter().copied())
-                .collect(),
-            band: c
-                .p_t
-                .iter()
-                .zip(c.mean_kl.iter().zip(&c.sd_kl))
-                .map(|(&p, (&m, &sd))| (p, m - sd, m + sd))
-                .collect(),
-        })
-        .collect();
-    if !series.is_empty() {
-        plot::line_chart(
-            &out.join("fig3.png"),
-            &format!(
-                "Fig. 3 ({}): CB test KL of the target class, mean ± sd over {} seed(s)",
-                cfg.dataset,
-                cfg.fig3_seeds.len()
-            ),
-            "retention ratio p_t",
-            "mean KL (nats)",
-            &series,
-        )?;
+    for method in cfg.methods.iter().filter(|m| m.reads_cb_compressor()) {
+        let series: Vec<Series> = fig3
+            .iter()
+            .filter(|c| c.method == *method && !c.p_t.is_empty())
+            .map(|c| Series {
+                label: format!("class {}", c.target),
+                points: c
+                    .p_t
+                    .iter()
+                    .copied()
+                    .zip(c.mean_kl.iter().copied())
+                    .collect(),
+                band: c
+                    .p_t
+                    .iter()
+                    .zip(c.mean_kl.iter().zip(&c.sd_kl))
+                    .map(|(&p, (&m, &sd))| (p, m - sd, m + sd))
+                    .collect(),
+            })
+            .collect();
+        if !series.is_empty() {
+            plot::line_chart(
+                &out.join(fig3_file(*method)),
+                &format!(
+                    "Fig. 3 ({}): {} test bonus of the target class, mean ± sd over {} seed(s)",
+                    cfg.dataset,
+                    method.label(),
+                    cfg.fig3_seeds.len()
+                ),
+                "retention ratio p_t",
+                "mean bonus (nats)",
+                &series,
+            )?;
+        }
     }
 
     // Fig. 4 and Table 1.
@@ -374,28 +377,7 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
          score high.\n\n",
     );
     md.push_str(&table1_markdown(cfg, s));
-    md.push_str("\n## Fig. 3: CB test KL by retention ratio\n\n| class | ");
-    for p in &cfg.fig3_p_t {
-        let _ = write!(md, "p_t {p:.1} | ");
-    }
-    md.push_str("Spearman | non-increasing |\n| --- |");
-    for _ in &cfg.fig3_p_t {
-        md.push_str(" ---: |");
-    }
-    md.push_str(" ---: | --- |\n");
-    for c in &s.fig3 {
-        let _ = write!(md, "| {} |", c.target);
-        for p in &cfg.fig3_p_t {
-            let v = c.p_t.iter().position(|q| q == p).map(|i| c.mean_kl[i]);
-            let _ = write!(md, " {} |", fmt_opt(v, 2));
-        }
-        let _ = writeln!(
-            md,
-            " {:.2} | {} |",
-            c.spearman,
-            if c.non_increasing { "yes" } else { "no" }
-        );
-    }
+    md.push_str(&fig3_markdown(cfg, s));
     if !s.heldout.is_empty() {
         let _ = writeln!(
             md,
@@ -404,6 +386,56 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
         );
         md.push_str(&heldout_markdown(s));
     }
-    md.push_str("\nFigures: `fig3.png`, `fig4_<distraction>.png`; data: `cells.csv`, `fig4.csv`, `table1.csv`, `heldout.csv`, `summary.json`.\n");
+    md.push_str("\nFigures: `fig3.png` (CB), `fig3-cb-sigma.png`, `fig4_<distraction>.png`; data: `cells.csv`, `fig4.csv`, `table1.csv`, `heldout.csv`, `summary.json`.\n");
+    md
+}
+
+/// The Fig. 3 figure of `method`: `fig3.png` for CB (the paper's), else
+/// `fig3-<method>.png`.
+pub fn fig3_file(method: Method) -> String {
+    if method == Method::Cb {
+        "fig3.png".into()
+    } else {
+        format!("fig3-{}.png", method.key())
+    }
+}
+
+/// One Fig. 3 table per method: mean bonus by retention ratio per class.
+fn fig3_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
+    let mut md = String::new();
+    for method in cfg.methods.iter().filter(|m| m.reads_cb_compressor()) {
+        let _ = write!(
+            md,
+            "\n## Fig. 3: {} test bonus by retention ratio\n\n",
+            method.label()
+        );
+        if *method == Method::CbSigma {
+            md.push_str(
+                "CB-sigma reads the same compressors as CB: the variance part of the KL only.\n\n",
+            );
+        }
+        md.push_str("| class | ");
+        for p in &cfg.fig3_p_t {
+            let _ = write!(md, "p_t {p:.1} | ");
+        }
+        md.push_str("Spearman | non-increasing |\n| --- |");
+        for _ in &cfg.fig3_p_t {
+            md.push_str(" ---: |");
+        }
+        md.push_str(" ---: | --- |\n");
+        for c in s.fig3.iter().filter(|c| c.method == *method) {
+            let _ = write!(md, "| {} |", c.target);
+            for p in &cfg.fig3_p_t {
+                let v = c.p_t.iter().position(|q| q == p).map(|i| c.mean_kl[i]);
+                let _ = write!(md, " {} |", fmt_opt(v, 2));
+            }
+            let _ = writeln!(
+                md,
+                " {:.2} | {} |",
+                c.spearman,
+                if c.non_increasing { "yes" } else { "no" }
+            );
+        }
+    }
     md
 }

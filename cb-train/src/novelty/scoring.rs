@@ -2,6 +2,8 @@
 //! CB and CB-noKL (the compressor, scored by cb-core), RND (predictor and
 //! target, scored by cb-core) and SimHash (counts).
 
+use std::time::Instant;
+
 use cb_core::blob::Preprocess;
 
 use crate::error::TrainError;
@@ -20,43 +22,119 @@ fn preprocess(clip: f32) -> Preprocess {
     }
 }
 
+/// One method's bonuses on the test images and the seconds they took.
+pub(crate) struct Scored {
+    /// The method.
+    pub method: Method,
+    /// Bonus of each test image, in test order.
+    pub bonuses: Vec<f64>,
+    /// Training and scoring time; CB and CB-sigma share one training, so
+    /// both include its time.
+    pub seconds: f64,
+}
+
+/// Train each of `methods` on a training set and score the test images,
+/// training CB's compressor once for CB and CB-sigma.
+pub(crate) fn score_all(
+    cfg: &NoveltyConfig,
+    methods: &[Method],
+    unit: &Unit,
+    set: &TrainingSet,
+    test: &[f32],
+) -> Result<Vec<Scored>, TrainError> {
+    let mut cb: Option<(Vec<u8>, f64)> = None;
+    let mut out = Vec::with_capacity(methods.len());
+    for &method in methods {
+        if method.reads_cb_compressor() && cb.is_none() {
+            let t = Instant::now();
+            let blob = train_compressor(cfg, cfg.beta, unit, set)?;
+            cb = Some((blob, t.elapsed().as_secs_f64()));
+        }
+        let t = Instant::now();
+        let (bonuses, shared) = if method.reads_cb_compressor() {
+            let (blob, train_seconds) = cb
+                .as_ref()
+                .ok_or(TrainError::Internal("CB compressor not trained"))?;
+            let model = cb_core::Model::from_bytes(blob)?;
+            let read = |p: &cb_core::Posterior<'_>| {
+                if method == Method::Cb {
+                    p.bonus
+                } else {
+                    p.kl_variance_part()
+                }
+            };
+            (read_posteriors(&model, test, read)?, *train_seconds)
+        } else {
+            (score(cfg, method, unit, set, test)?, 0.0)
+        };
+        out.push(Scored {
+            method,
+            bonuses,
+            seconds: t.elapsed().as_secs_f64() + shared,
+        });
+    }
+    Ok(out)
+}
+
+/// Train a compressor with KL weight `beta`; its cb-core blob.
+fn train_compressor(
+    cfg: &NoveltyConfig,
+    beta: f64,
+    unit: &Unit,
+    set: &TrainingSet,
+) -> Result<Vec<u8>, TrainError> {
+    let trained = train::train_classifier_from(
+        &mnist_compressor(),
+        &set.images,
+        &set.labels,
+        Some(set.keys.as_slice()),
+        10,
+        &cfg.train_config(beta, unit.seed),
+        None,
+    )?;
+    Ok(export::to_blob(&trained.net, &trained.stats, preprocess(cfg.clip))?.to_bytes()?)
+}
+
+/// `read` of each test image's posterior under `model`.
+fn read_posteriors(
+    model: &cb_core::Model<'_>,
+    test: &[f32],
+    read: impl Fn(&cb_core::Posterior<'_>) -> f32,
+) -> Result<Vec<f64>, TrainError> {
+    let mut scratch = vec![0.0f32; model.scratch_len()];
+    test.chunks_exact(28 * 28)
+        .map(|x| Ok(f64::from(read(&model.posterior(x, &mut scratch)?))))
+        .collect()
+}
+
 /// Train `method` on a training set and score the test images.
-pub(crate) fn score(
+fn score(
     cfg: &NoveltyConfig,
     method: Method,
     unit: &Unit,
     set: &TrainingSet,
     test: &[f32],
 ) -> Result<Vec<f64>, TrainError> {
-    let (images, labels, keys) = (&set.images, &set.labels, Some(set.keys.as_slice()));
+    let (images, keys) = (&set.images, Some(set.keys.as_slice()));
     let arch = mnist_compressor();
     let len = 28 * 28;
     match method {
-        Method::Cb | Method::CbNoKl => {
-            let beta = if method == Method::Cb { cfg.beta } else { 0.0 };
-            let trained = train::train_classifier_from(
-                &arch,
-                images,
-                labels,
-                keys,
-                10,
-                &cfg.train_config(beta, unit.seed),
-                None,
-            )?;
-            let bytes =
-                export::to_blob(&trained.net, &trained.stats, preprocess(cfg.clip))?.to_bytes()?;
-            let model = cb_core::Model::from_bytes(&bytes)?;
-            let mut scratch = vec![0.0f32; model.scratch_len()];
-            test.chunks_exact(len)
-                .map(|x| {
-                    let p = model.posterior(x, &mut scratch)?;
-                    Ok(f64::from(if method == Method::Cb {
-                        p.bonus
-                    } else {
-                        p.sigma_sum()
-                    }))
-                })
-                .collect()
+        Method::Cb | Method::CbSigma | Method::CbNoKl => {
+            let beta = if method == Method::CbNoKl {
+                0.0
+            } else {
+                cfg.beta
+            };
+            let blob = train_compressor(cfg, beta, unit, set)?;
+            read_posteriors(
+                &cb_core::Model::from_bytes(&blob)?,
+                test,
+                |p| match method {
+                    Method::Cb => p.bonus,
+                    Method::CbSigma => p.kl_variance_part(),
+                    _ => p.sigma_sum(),
+                },
+            )
         }
         Method::Rnd => {
             let trained = rnd::train_rnd(&arch, images, keys, &cfg.train_config(0.0, unit.seed))?;

@@ -12,9 +12,13 @@ use crate::novelty::distraction::Distraction;
 use crate::novelty::sdr::{self, SdrReport};
 use crate::stats::{self, mean};
 
-/// One Fig. 3 curve: mean test KL (over seeds) per retention ratio.
+/// One Fig. 3 curve: a method's mean test bonus (over seeds) per retention
+/// ratio: CB's KL (the paper's figure) or CB-sigma's variance part of it,
+/// both in nats.
 #[derive(Debug, Clone, Serialize)]
 pub struct Fig3Curve {
+    /// CB or CB-sigma.
+    pub method: Method,
     /// Target class.
     pub target: u8,
     /// Retention ratios with a result.
@@ -125,40 +129,53 @@ pub fn complete(map: &[Vec<Option<f64>>]) -> Option<Vec<Vec<f64>>> {
     map.iter().map(|r| r.iter().copied().collect()).collect()
 }
 
-/// The Fig. 3 curve of each Fig. 3 target class.
+/// The Fig. 3 curve of each Fig. 3 target class, for each method of `cfg`
+/// that reads CB's compressor (the only ones Fig. 3 cells train), CB first.
 pub fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) -> Vec<Fig3Curve> {
-    cfg.fig3_targets
-        .iter()
-        .map(|&target| {
-            let mut p_t = Vec::new();
-            let mut mean_kl = Vec::new();
-            let mut sd_kl = Vec::new();
-            let mut seeds = Vec::new();
-            for &p in &cfg.fig3_p_t {
-                let v: Vec<f64> = results
-                    .values()
-                    .filter(|r| r.unit.distraction.is_none() && r.unit.target == target)
-                    .filter(|r| r.unit.p_t == p)
-                    .filter_map(|r| r.score(Method::Cb))
-                    .collect();
-                if let Some(m) = mean(&v) {
-                    p_t.push(p);
-                    mean_kl.push(m);
-                    sd_kl.push(stats::sd_population(&v));
-                    seeds.push(v.len());
-                }
-            }
-            Fig3Curve {
-                target,
-                spearman: stats::spearman(&mean_kl, &p_t),
-                non_increasing: stats::non_increasing(&mean_kl),
-                p_t,
-                mean_kl,
-                sd_kl,
-                seeds,
-            }
+    let methods = cfg.methods.iter().filter(|m| m.reads_cb_compressor());
+    methods
+        .flat_map(|&method| {
+            cfg.fig3_targets
+                .iter()
+                .map(move |&target| fig3_curve(cfg, results, method, target))
         })
         .collect()
+}
+
+fn fig3_curve(
+    cfg: &NoveltyConfig,
+    results: &BTreeMap<String, CellResult>,
+    method: Method,
+    target: u8,
+) -> Fig3Curve {
+    let mut p_t = Vec::new();
+    let mut mean_kl = Vec::new();
+    let mut sd_kl = Vec::new();
+    let mut seeds = Vec::new();
+    for &p in &cfg.fig3_p_t {
+        let v: Vec<f64> = results
+            .values()
+            .filter(|r| r.unit.distraction.is_none() && r.unit.target == target)
+            .filter(|r| r.unit.p_t == p)
+            .filter_map(|r| r.score(method))
+            .collect();
+        if let Some(m) = mean(&v) {
+            p_t.push(p);
+            mean_kl.push(m);
+            sd_kl.push(stats::sd_population(&v));
+            seeds.push(v.len());
+        }
+    }
+    Fig3Curve {
+        method,
+        target,
+        spearman: stats::spearman(&mean_kl, &p_t),
+        non_increasing: stats::non_increasing(&mean_kl),
+        p_t,
+        mean_kl,
+        sd_kl,
+        seeds,
+    }
 }
 
 /// Shuffles of each heat map's cells in its null distribution.

@@ -50,7 +50,7 @@ impl ExperimentConfig {
         rl.world.episode_steps = 500;
         Self {
             rl,
-            methods: Method::ALL.to_vec(),
+            methods: Method::FIG5.to_vec(),
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0],
             max_memory_mib: default_max_memory(),
@@ -63,7 +63,7 @@ impl ExperimentConfig {
     pub fn standard(rl: RlConfig) -> Self {
         Self {
             rl,
-            methods: Method::ALL.to_vec(),
+            methods: Method::FIG5.to_vec(),
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0, 1, 2],
             max_memory_mib: default_max_memory(),
@@ -95,6 +95,12 @@ impl ExperimentConfig {
             return Err(TrainError::Config(
                 "the experiment needs at least one method, onset and seed".into(),
             ));
+        }
+        if let Some(m) = self.methods.iter().find(|m| !Method::FIG5.contains(m)) {
+            return Err(TrainError::Config(format!(
+                "{m} is not a Treasure Hunt method; choose from {}",
+                Method::FIG5.map(Method::key).join(", ")
+            )));
         }
         for o in &self.onsets {
             let mut w = self.rl.world;

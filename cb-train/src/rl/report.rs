@@ -74,6 +74,33 @@ fn pm((m, sd, n): (f64, f64, usize), digits: usize) -> String {
     }
 }
 
+/// Episodes each reference agent plays for [`reference_table`].
+pub const REFERENCE_EPISODES: u32 = 50;
+
+/// The floor and ceiling of this world: what a random agent and the
+/// scripted explorer ([`treasure_hunt::reference`]) achieve on it, untrained
+/// (the distraction does not change what either does).
+fn reference_table(world: &treasure_hunt::WorldConfig) -> Result<String, TrainError> {
+    use treasure_hunt::reference::{ReferenceAgent, evaluate};
+    let mut md = format!(
+        "Reference agents on this world (no learning; {REFERENCE_EPISODES} episodes each): the \
+         floor and what a good explorer could reach.\n\n\
+         | agent | return | items / 1k steps | coverage |\n| --- | ---: | ---: | ---: |\n"
+    );
+    for agent in ReferenceAgent::ALL {
+        let s = evaluate(world, agent, REFERENCE_EPISODES, 0)?;
+        md.push_str(&format!(
+            "| {} | {:.1} | {:.2} | {:.3} |\n",
+            agent.name(),
+            s.mean_return,
+            s.items_per_1k,
+            s.coverage
+        ));
+    }
+    md.push('\n');
+    Ok(md)
+}
+
 /// Write the report files; returns the markdown table.
 pub fn write_all(
     exp: &ExperimentConfig,
@@ -114,6 +141,7 @@ pub fn write_all(
         exp.rl.ppo.envs,
         exp.seeds
     ));
+    md.push_str(&reference_table(&exp.rl.world)?);
     for &onset in &exp.onsets {
         md.push_str(&format!("### Onset: {}\n\n", onset.name()));
         md.push_str(

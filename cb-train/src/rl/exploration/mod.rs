@@ -34,5 +34,11 @@ pub fn build(
         Method::Dynamics => Box::new(DynamicsBonus::new(cfg, seed)?),
         Method::SimHash => Box::new(SimHashBonus::new(cfg, seed)?),
         Method::None => Box::new(NoBonus),
+        Method::CbSigma => {
+            return Err(TrainError::Config(format!(
+                "{} is a reading of the static experiment, not a Treasure Hunt bonus",
+                method.label()
+            )));
+        }
     })
 }

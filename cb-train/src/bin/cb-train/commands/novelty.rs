@@ -157,7 +157,8 @@ pub fn run(a: Args) -> Result<()> {
     }
     for c in &s.fig3 {
         say!(
-            "Fig. 3 class {}: KL {:?} over p_t {:?}; Spearman {:.2}, non-increasing: {}",
+            "Fig. 3 {} class {}: bonus {:?} over p_t {:?}; Spearman {:.2}, non-increasing: {}",
+            c.method.label(),
             c.target,
             c.mean_kl
                 .iter()

@@ -148,7 +148,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         .collect::<Result<Vec<_>, _>>()?;
     let speeds = cb_train::rl::bench::bench(
         &cfg,
-        &Method::ALL,
+        &Method::FIG5,
         &actors,
         a.updates,
         a.rounds,
