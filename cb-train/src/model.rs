@@ -42,6 +42,14 @@ enum Act {
     Flat(Tensor<2>),
 }
 
+/// `act` as `[batch, F]`.
+fn flat(act: Act) -> Tensor<2> {
+    match act {
+        Act::Flat(x) => x,
+        Act::Image(x) => x.flatten(1, 3),
+    }
+}
+
 impl CbNet {
     /// Build a randomly initialised network (burn's default initialisers) for
     /// `arch`, with a decoder of `decoder_out` outputs when given. Errors are
@@ -130,9 +138,48 @@ impl CbNet {
     /// The trunk's flat features for a batch of normalised observations
     /// `[batch, C, H, W]` -> `[batch, F]`.
     pub fn features(&self, x: Tensor<4>) -> Tensor<2> {
-        let mut act = Act::Image(x);
-        let (mut ci, mut di) = (0, 0);
-        for layer in &self.arch.layers {
+        flat(self.apply_layers(Act::Image(x), 0, self.arch.layers.len()))
+    }
+
+    /// The trunk's last image-shaped activation `[batch, C', H', W']`: the
+    /// layers before the first Flatten (the convolutions and their
+    /// activations), what Grad-CAM attributes to.
+    pub fn conv_maps(&self, x: Tensor<4>) -> Tensor<4> {
+        match self.apply_layers(Act::Image(x), 0, self.flatten_index()) {
+            Act::Image(x) => x,
+            // no Dense or Flatten runs before the flatten index
+            Act::Flat(x) => x.unsqueeze_dims(&[2, 3]),
+        }
+    }
+
+    /// The features from [`CbNet::conv_maps`]'s output: the layers from the
+    /// first Flatten on (`features(x) == features_from_maps(conv_maps(x))`).
+    pub fn features_from_maps(&self, maps: Tensor<4>) -> Tensor<2> {
+        let from = self.flatten_index();
+        flat(self.apply_layers(Act::Image(maps), from, self.arch.layers.len()))
+    }
+
+    /// Index of the first Flatten layer (the number of layers without one).
+    fn flatten_index(&self) -> usize {
+        self.arch
+            .layers
+            .iter()
+            .position(|l| matches!(l, Layer::Flatten))
+            .unwrap_or(self.arch.layers.len())
+    }
+
+    /// Run layers `from..to` of the architecture on `act`.
+    fn apply_layers(&self, mut act: Act, from: usize, to: usize) -> Act {
+        let before = &self.arch.layers[..from];
+        let mut ci = before
+            .iter()
+            .filter(|l| matches!(l, Layer::Conv2d { .. }))
+            .count();
+        let mut di = before
+            .iter()
+            .filter(|l| matches!(l, Layer::Dense { .. }))
+            .count();
+        for layer in &self.arch.layers[from..to] {
             act = match (layer, act) {
                 (Layer::Conv2d { .. }, Act::Image(x)) => {
                     ci += 1;
@@ -148,10 +195,7 @@ impl CbNet {
                 (_, other) => other,
             };
         }
-        match act {
-            Act::Flat(x) => x,
-            Act::Image(x) => x.flatten(1, 3),
-        }
+        act
     }
 
     /// Posterior parameters `(mu, pre_sigma)`, each `[batch, K]`; `None` without a

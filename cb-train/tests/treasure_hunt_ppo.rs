@@ -7,6 +7,7 @@
 use cb_train::rl::config::{ActorKind, RlConfig};
 use cb_train::rl::experiment::{self, ExperimentConfig};
 use cb_train::rl::exploration::{Batch, Method};
+use cb_train::rl::gradcam;
 use cb_train::rl::ppo::{self, RunSpec};
 use treasure_hunt::{Onset, StepInfo, VecWorld};
 
@@ -218,6 +219,15 @@ fn a_tiny_run_writes_metrics_checkpoint_and_blobs() {
         assert!(run.join(f).exists(), "{f} missing");
     }
     assert!(run.join("checkpoint/meta.json").exists());
+    // two updates: the early checkpoint is the first one's
+    assert_eq!(ppo::early_updates(2), 1);
+    assert!(run.join(ppo::EARLY_CHECKPOINT).join("meta.json").exists());
+    let frames = gradcam::distracted_frames(&cfg.world, 16, 0).unwrap();
+    let [early, late] = gradcam::run_summaries(&run, &frames).unwrap();
+    for c in [early.unwrap(), late.unwrap()] {
+        assert!(c.frames <= 16 && c.area > 0.0 && c.area < 1.0, "{c:?}");
+        assert!(c.frames == 0 || (0.0..=1.0).contains(&c.mass), "{c:?}");
+    }
     let policy = std::fs::read(run.join("policy.cbnb")).unwrap();
     let model = cb_core::Model::from_bytes(&policy).unwrap();
     assert_eq!(model.input_len(), 144);
@@ -278,8 +288,13 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     }
     assert_eq!(
         tables.len(),
-        3,
-        "reference, results and novelty tables: {tables:?}"
+        4,
+        "reference, results, novelty and Grad-CAM tables: {tables:?}"
+    );
+    assert!(
+        first.table.contains("distraction mass, early"),
+        "{}",
+        first.table
     );
     assert!(
         first.table.contains("| scripted explorer |"),
@@ -680,4 +695,56 @@ fn the_cb_core_actor_takes_the_burn_actors_actions() {
     // The rollout records where the agent is and whether the item shows.
     assert_eq!(core.cells.len(), core.actions.len());
     assert_eq!(core.item_visible.len(), core.actions.len());
+}
+
+/// Grad-CAM's map: the trunk split at its Flatten computes the same
+/// features, a policy head of zeros attributes nothing, and a random policy's
+/// maps are non-negative and cover the frame.
+#[test]
+fn grad_cam_splits_the_trunk_exactly_and_attributes_only_what_the_logit_uses() {
+    use burn::prelude::*;
+    let cfg = tiny();
+    let device = cb_train::train::training_device();
+    let net = cb_train::rl::policy::policy_net(&cfg, &device, 5).unwrap();
+    let frames = gradcam::distracted_frames(&cfg.world, 6, 1).unwrap();
+    let side = frames.side;
+    let x = Tensor::<4>::from_data(
+        TensorData::new(frames.frames.clone(), [6, 1, side, side]),
+        &device,
+    );
+    let whole: Vec<f32> = net
+        .features(x.clone())
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    let split: Vec<f32> = net
+        .features_from_maps(net.conv_maps(x))
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
+    assert_eq!(whole, split);
+
+    let cams = gradcam::grad_cam(&net, &frames.frames, side).unwrap();
+    assert_eq!(cams.len(), 6);
+    assert!(cams.iter().all(|c| c.len() == side * side));
+    assert!(cams.iter().flatten().all(|v| v.is_finite() && *v >= 0.0));
+    assert!(
+        cams.iter().flatten().any(|v| *v > 0.0),
+        "a random policy attends somewhere"
+    );
+
+    let mut blind = net.clone();
+    let head = blind.policy.take().unwrap();
+    let zeros = head.weight.val().zeros_like();
+    let mut head = head;
+    head.weight = burn::module::Param::from_tensor(zeros);
+    blind.policy = Some(head);
+    let cams = gradcam::grad_cam(&blind, &frames.frames, side).unwrap();
+    assert!(
+        cams.iter().flatten().all(|v| *v == 0.0),
+        "no weight, no attribution"
+    );
+    let s = gradcam::summarise(&blind, &frames).unwrap();
+    assert_eq!(s.frames, 0);
+    assert!(gradcam::grad_cam(&net, &frames.frames[1..], side).is_err());
 }

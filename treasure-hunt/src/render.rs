@@ -74,6 +74,27 @@ pub fn board(img: &mut [f32], cfg: &WorldConfig, agent: [u32; 2], item: Option<[
 /// with `seed`, so the same seed draws the same boxes: the world keeps one
 /// seed per frame instead of the frame itself.
 pub fn boxes(img: &mut [f32], side: usize, spec: &BoxDistraction, seed: u64) {
+    each_box_pixel(side, spec, seed, |i, noise| {
+        if let Some(p) = img.get_mut(i) {
+            *p = (*p + noise).clamp(0.0, 1.0);
+        }
+    });
+}
+
+/// Mark in `mask` (a `side x side` image) the pixels [`boxes`] changes with
+/// the same `seed`; other pixels are left alone.
+pub fn box_mask(mask: &mut [bool], side: usize, spec: &BoxDistraction, seed: u64) {
+    each_box_pixel(side, spec, seed, |i, _| {
+        if let Some(m) = mask.get_mut(i) {
+            *m = true;
+        }
+    });
+}
+
+/// Call `f(pixel index, noise)` for every pixel of every box drawn from
+/// `seed`, in drawing order (one generator sequence for both the frame and
+/// its mask).
+fn each_box_pixel(side: usize, spec: &BoxDistraction, seed: u64, mut f: impl FnMut(usize, f32)) {
     let s = spec.size_px as usize;
     if s == 0 || s > side {
         return; // a validated configuration never gets here
@@ -86,11 +107,8 @@ pub fn boxes(img: &mut [f32], side: usize, spec: &BoxDistraction, seed: u64) {
         let y0 = rng.random_range(0..=span) as usize;
         let x0 = rng.random_range(0..=span) as usize;
         for y in y0..y0 + s {
-            let row = y * side + x0;
-            if let Some(pixels) = img.get_mut(row..row + s) {
-                for p in pixels {
-                    *p = (*p + noise.sample(&mut rng)).clamp(0.0, 1.0);
-                }
+            for x in x0..x0 + s {
+                f(y * side + x, noise.sample(&mut rng));
             }
         }
     }

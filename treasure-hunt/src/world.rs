@@ -256,6 +256,26 @@ impl World {
         Ok(())
     }
 
+    /// Mark in `out` (`config().obs_len()` values, row-major) the pixels the
+    /// distraction covers on the current frame: all `false` on a clean frame.
+    /// What an attribution map is measured against (how much of a policy's
+    /// attention falls on the boxes).
+    pub fn distraction_mask(&self, out: &mut [bool]) -> Result<(), WorldError> {
+        let expected = self.cfg.obs_len();
+        if out.len() != expected {
+            return Err(WorldError::WrongLength {
+                what: "mask buffer",
+                expected,
+                found: out.len(),
+            });
+        }
+        out.fill(false);
+        if self.distracted {
+            render::box_mask(out, self.cfg.image_side(), &self.cfg.boxes, self.noise_seed);
+        }
+        Ok(())
+    }
+
     /// Draw the next frame's noise seed (only distracted frames use one, so
     /// a clean run consumes the generator as before).
     fn render(&mut self) {

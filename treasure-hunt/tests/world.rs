@@ -170,6 +170,38 @@ fn distracted_frames_carry_noise_boxes_clamped_to_the_unit_range() {
 }
 
 #[test]
+fn the_distraction_mask_covers_exactly_the_boxes() {
+    let mut w = world(Onset::Bernoulli { p: 1.0 });
+    let mut clean = world(Onset::Bernoulli { p: 0.0 });
+    let len = board().obs_len();
+    let mut mask = vec![true; len];
+    for step in 0..20 {
+        w.step(Action::ALL[step % 5]);
+        clean.place(w.agent(), w.item()).unwrap();
+        w.distraction_mask(&mut mask).unwrap();
+        let (a, c) = (w.frame(), clean.frame());
+        let masked = mask.iter().filter(|&&m| m).count();
+        // 1-4 boxes of 6 x 6, possibly overlapping
+        assert!((36..=4 * 36).contains(&masked), "{masked} masked");
+        for i in 0..len {
+            if a[i] != c[i] {
+                assert!(mask[i], "pixel {i} changed outside the mask");
+            }
+        }
+        let moved = (0..len).filter(|&i| mask[i] && a[i] != c[i]).count();
+        // on the black background about half the noise is negative and
+        // clamps back to 0, so about half the masked pixels change
+        assert!(
+            4 * moved > masked,
+            "{moved} of {masked} masked pixels moved"
+        );
+    }
+    clean.distraction_mask(&mut mask).unwrap();
+    assert!(mask.iter().all(|&m| !m), "a clean frame has an empty mask");
+    assert!(w.distraction_mask(&mut mask[1..]).is_err());
+}
+
+#[test]
 fn bernoulli_onset_rate_matches_p() {
     let mut w = world(Onset::Bernoulli { p: 0.25 });
     let n = 20_000;

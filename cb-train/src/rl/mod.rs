@@ -9,6 +9,7 @@ pub mod experiment;
 pub mod experiment_config;
 pub mod exploration;
 pub mod gae;
+pub mod gradcam;
 pub mod policy;
 pub mod ppo;
 pub mod report;

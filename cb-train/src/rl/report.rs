@@ -13,6 +13,7 @@ use crate::method::Method;
 use crate::plot::{Series, line_chart};
 use crate::rl::bench;
 use crate::rl::experiment_config::ExperimentConfig;
+use crate::rl::gradcam;
 use crate::rl::ppo::RunSummary;
 use crate::rl::run_store::{run_dir, run_name};
 use crate::stats::mean_sd;
@@ -124,6 +125,9 @@ pub fn write_all(
         "int_item_over_no_item",
         "probe_bonus_first",
         "probe_bonus_last",
+        "gradcam_mass_early",
+        "gradcam_mass_late",
+        "gradcam_box_area",
     ])
     .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
     let mut md = String::new();
@@ -142,6 +146,7 @@ pub fn write_all(
         exp.seeds
     ));
     md.push_str(&reference_table(&exp.rl.world)?);
+    let cam_frames = gradcam::distracted_frames(&exp.rl.world, gradcam::FRAMES, 0)?;
     for &onset in &exp.onsets {
         md.push_str(&format!("### Onset: {}\n\n", onset.name()));
         md.push_str(
@@ -150,7 +155,10 @@ pub fn write_all(
         );
         let mut series = Vec::new();
         let mut novelty_rows = String::new();
+        let mut cam_rows = String::new();
+        let mut cam_area = Vec::new();
         for &method in &exp.methods {
+            let (mut cam_early, mut cam_late) = (Vec::new(), Vec::new());
             let mut ret = Vec::new();
             let mut cov = Vec::new();
             let mut dis = Vec::new();
@@ -164,7 +172,18 @@ pub fn write_all(
                 let Some(s) = summaries.get(&run_name(onset, method, seed)) else {
                     continue;
                 };
-                let rows = read_metrics(&run_dir(out, onset, method, seed).join("metrics.csv"))?;
+                let dir = run_dir(out, onset, method, seed);
+                let rows = read_metrics(&dir.join("metrics.csv"))?;
+                let [early, late] = gradcam::run_summaries(&dir, &cam_frames)?;
+                let mass = |c: Option<gradcam::CamSummary>| c.map_or(f64::NAN, |c| c.mass);
+                for (v, c) in [(&mut cam_early, early), (&mut cam_late, late)] {
+                    if let Some(c) = c {
+                        cam_area.push(c.area as f32);
+                        if c.frames > 0 {
+                            v.push(c.mass as f32);
+                        }
+                    }
+                }
                 let r = tail_mean(&rows, |r| r.int_distracted) / tail_mean(&rows, |r| r.int_clean);
                 ret.push(s.final_return);
                 cov.push(s.final_coverage);
@@ -199,6 +218,9 @@ pub fn write_all(
                     format!("{:.4}", s.item_bonus_ratio),
                     format!("{:.6}", s.probe_bonus_first),
                     format!("{:.6}", s.probe_bonus_last),
+                    format!("{:.4}", mass(early)),
+                    format!("{:.4}", mass(late)),
+                    format!("{:.4}", late.or(early).map_or(f64::NAN, |c| c.area)),
                 ])
                 .map_err(|e| TrainError::io(out.join("results.csv"), e.into()))?;
             }
@@ -214,6 +236,14 @@ pub fn write_all(
                 pm(mean_sd(&speed), 0),
                 pm(mean_sd(&within), 2),
             ));
+            if !cam_early.is_empty() || !cam_late.is_empty() {
+                cam_rows.push_str(&format!(
+                    "| {} | {} | {} |\n",
+                    method.key(),
+                    pm(mean_sd(&cam_early), 3),
+                    pm(mean_sd(&cam_late), 3),
+                ));
+            }
             if method != Method::None {
                 novelty_rows.push_str(&format!(
                     "| {} | {} | {} | {} | {} |\n",
@@ -258,6 +288,21 @@ pub fn write_all(
                  probe last / first |\n| --- | ---: | ---: | ---: | ---: |\n",
             );
             md.push_str(&novelty_rows);
+            md.push('\n');
+        }
+        if !cam_rows.is_empty() {
+            md.push_str(&format!(
+                "Where the policy looks (the paper's Fig. 6): Grad-CAM of the most probable \
+                 action's logit on {} frames of a random walk with every frame distracted, share \
+                 of the map on the boxes (mean ± sd over seeds), after a tenth of the updates \
+                 (early) and at the end (late). The boxes cover {:.3} of a frame: what a map \
+                 spread evenly would score.\n\n\
+                 | method | distraction mass, early | distraction mass, late |\n\
+                 | --- | ---: | ---: |\n",
+                cam_frames.len(),
+                mean_sd(&cam_area).0,
+            ));
+            md.push_str(&cam_rows);
             md.push('\n');
         }
         if !series.is_empty() {

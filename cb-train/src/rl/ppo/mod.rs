@@ -10,7 +10,9 @@
 //! Outputs in the run folder: `config.toml` (the settings), `metrics.csv`
 //! (one row per update), `summary.json`, `cells.csv` (visits and late bonus
 //! per cell, [`diagnostics`]), `checkpoint/` (policy network and Adam
-//! state), and cb-core blobs `policy.cbnb` plus the exploration model's.
+//! state at the end) and `checkpoint-early/` (the same after a tenth of the
+//! updates, for the Grad-CAM of `rl::gradcam`), and cb-core blobs `policy.cbnb`
+//! plus the exploration model's.
 
 pub mod diagnostics;
 pub mod metrics;
@@ -201,6 +203,9 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         };
         let losses;
         (net, losses) = optimise(net, &mut optim, explorer.as_mut(), &u, &mut rng, &device)?;
+        if update + 1 == early_updates(updates) {
+            save_checkpoint(&out.join(EARLY_CHECKPOINT), &net, &optim, &cfg, update + 1)?;
+        }
 
         let probe_bonus = probe.mean_bonus(explorer.as_ref(), &stats, cfg.bonus.clip)?;
         episodes += r.ended.len();
@@ -282,6 +287,41 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     Ok((summary, rows))
 }
 
+/// Folder of a run's policy checkpoint after [`early_updates`] updates (the
+/// "early" policy of the paper's Fig. 6; `checkpoint/` holds the last).
+pub const EARLY_CHECKPOINT: &str = "checkpoint-early";
+
+/// The update after which the early checkpoint is written: a tenth of the
+/// run (at least one update).
+pub fn early_updates(updates: usize) -> usize {
+    (updates / 10).max(1)
+}
+
+/// The policy network and its optimiser after `updates` updates.
+fn save_checkpoint(
+    dir: &Path,
+    net: &CbNet,
+    optim: &ModuleOptimizer,
+    cfg: &RlConfig,
+    updates: usize,
+) -> Result<(), TrainError> {
+    crate::checkpoint::save(
+        dir,
+        net,
+        optim,
+        &crate::checkpoint::Meta {
+            architecture: net.arch.clone(),
+            decoder_out: None,
+            obs_stats: ObsStats::new(cfg.world.obs_len()),
+            step: updates as u64,
+            beta: 0.0,
+            clip: cfg.bonus.clip,
+            epochs: 0,
+            files: Default::default(),
+        },
+    )
+}
+
 /// The policy's checkpoint and blob, and the exploration model's blobs;
 /// returns the blob files.
 fn save_outputs(
@@ -294,21 +334,7 @@ fn save_outputs(
     updates: usize,
 ) -> Result<Vec<PathBuf>, TrainError> {
     let identity = ObsStats::new(cfg.world.obs_len());
-    crate::checkpoint::save(
-        &out.join("checkpoint"),
-        net,
-        optim,
-        &crate::checkpoint::Meta {
-            architecture: net.arch.clone(),
-            decoder_out: None,
-            obs_stats: identity.clone(),
-            step: updates as u64,
-            beta: 0.0,
-            clip: cfg.bonus.clip,
-            epochs: 0,
-            files: Default::default(),
-        },
-    )?;
+    save_checkpoint(&out.join("checkpoint"), net, optim, cfg, updates)?;
     let mut files = vec![write_blob(
         &net.valid(),
         &identity,
