@@ -1,5 +1,6 @@
 //! Summary statistics shared by the experiments, their reports and the
-//! benchmarks: means, standard deviations, medians and rank correlations.
+//! benchmarks: means, standard deviations, medians, rank correlations and
+//! Welch's t-test.
 
 /// Mean and sample standard deviation (0 for one value; NaNs skipped).
 pub fn mean_sd(v: &[f32]) -> (f64, f64, usize) {
@@ -19,6 +20,44 @@ pub fn mean_sd(v: &[f32]) -> (f64, f64, usize) {
         0.0
     };
     (m, sd, n)
+}
+
+/// Welch's unequal-variance t-test of two samples.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Welch {
+    /// `mean(a) - mean(b)`.
+    pub difference: f64,
+    /// The t statistic.
+    pub t: f64,
+    /// Welch-Satterthwaite degrees of freedom.
+    pub df: f64,
+    /// Two-sided p-value of "the means are equal".
+    pub p: f64,
+}
+
+/// Welch's t-test of `a` against `b` (non-finite values skipped); `None`
+/// unless each has at least two values and they are not both constant.
+pub fn welch(a: &[f32], b: &[f32]) -> Option<Welch> {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    let (ma, sa, na) = mean_sd(a);
+    let (mb, sb, nb) = mean_sd(b);
+    if na < 2 || nb < 2 {
+        return None;
+    }
+    let (va, vb) = (sa * sa / na as f64, sb * sb / nb as f64);
+    let se2 = va + vb;
+    if se2 <= 0.0 || !se2.is_finite() {
+        return None;
+    }
+    let t = (ma - mb) / se2.sqrt();
+    let df = se2 * se2 / (va * va / (na - 1) as f64 + vb * vb / (nb - 1) as f64);
+    let dist = StudentsT::new(0.0, 1.0, df).ok()?;
+    Some(Welch {
+        difference: ma - mb,
+        t,
+        df,
+        p: 2.0 * (1.0 - dist.cdf(t.abs())),
+    })
 }
 
 /// Mean of `v`; `None` when it is empty.
@@ -153,6 +192,22 @@ pub fn separation(by_class: &[Vec<f64>], class: usize) -> Option<Separation> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn welch_matches_a_hand_computed_case() {
+        // means 3 and 6, variances 2.5 and 10, n = 5 each: t = -3 / sqrt(2.5),
+        // df = 6.25 / (0.0625 + 1); p by numerical integration of the t
+        // density (0.10753)
+        let w = welch(&[1.0, 2.0, 3.0, 4.0, 5.0], &[2.0, 4.0, 6.0, 8.0, 10.0]).unwrap();
+        assert!((w.difference + 3.0).abs() < 1e-12);
+        assert!((w.t + 1.897_366_596).abs() < 1e-6, "{w:?}");
+        assert!((w.df - 5.882_352_941).abs() < 1e-6, "{w:?}");
+        assert!((w.p - 0.107_531).abs() < 1e-4, "{w:?}");
+        assert!(welch(&[1.0], &[2.0, 3.0]).is_none());
+        assert!(welch(&[1.0, 1.0], &[2.0, 2.0]).is_none());
+        let far = welch(&[10.0, 10.1, 9.9], &[0.0, 0.1, -0.1]).unwrap();
+        assert!(far.p < 1e-4, "{far:?}");
+    }
 
     #[test]
     fn spearman_handles_ties_and_monotone_maps() {

@@ -102,6 +102,37 @@ fn reference_table(world: &treasure_hunt::WorldConfig) -> Result<String, TrainEr
     Ok(md)
 }
 
+/// CB's final return against each other method's: Welch's t-test over
+/// seeds (empty without CB or with fewer than two seeds per method).
+fn welch_table(returns: &[(Method, Vec<f32>)]) -> String {
+    let Some((_, cb)) = returns.iter().find(|(m, _)| *m == Method::Cb) else {
+        return String::new();
+    };
+    let rows: String = returns
+        .iter()
+        .filter(|(m, _)| *m != Method::Cb)
+        .filter_map(|(m, r)| {
+            crate::stats::welch(cb, r).map(|w| {
+                format!(
+                    "| {} | {:+.1} | {:.2} | {:.1} | {:.3} |\n",
+                    m.key(),
+                    w.difference,
+                    w.t,
+                    w.df,
+                    w.p
+                )
+            })
+        })
+        .collect();
+    if rows.is_empty() {
+        return String::new();
+    }
+    format!(
+        "CB's final return against each method's (Welch's t-test over seeds, two-sided):\n\n\
+         | method | CB - method | t | df | p |\n| --- | ---: | ---: | ---: | ---: |\n{rows}\n"
+    )
+}
+
 /// Write the report files; returns the markdown table.
 pub fn write_all(
     exp: &ExperimentConfig,
@@ -157,6 +188,7 @@ pub fn write_all(
         let mut novelty_rows = String::new();
         let mut cam_rows = String::new();
         let mut cam_area = Vec::new();
+        let mut returns: Vec<(Method, Vec<f32>)> = Vec::new();
         for &method in &exp.methods {
             let (mut cam_early, mut cam_late) = (Vec::new(), Vec::new());
             let mut ret = Vec::new();
@@ -236,6 +268,7 @@ pub fn write_all(
                 pm(mean_sd(&speed), 0),
                 pm(mean_sd(&within), 2),
             ));
+            returns.push((method, ret.clone()));
             if !cam_early.is_empty() || !cam_late.is_empty() {
                 cam_rows.push_str(&format!(
                     "| {} | {} | {} |\n",
@@ -277,6 +310,7 @@ pub fn write_all(
             }
         }
         md.push('\n');
+        md.push_str(&welch_table(&returns));
         if !novelty_rows.is_empty() {
             md.push_str(
                 "Does the bonus carry novelty (raw bonus, mean ± sd over seeds): distracted / \
@@ -323,4 +357,22 @@ pub fn write_all(
     crate::json_file::write_csv(&out.join("results.csv"), csv)?;
     crate::json_file::write_file(&out.join("report.md"), md.as_bytes())?;
     Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_welch_table_compares_cb_with_every_other_method() {
+        let returns = vec![
+            (Method::Cb, vec![10.0, 11.0, 12.0]),
+            (Method::None, vec![1.0, 2.0, 3.0]),
+            (Method::Rnd, vec![5.0]),
+        ];
+        let t = welch_table(&returns);
+        assert!(t.contains("| none | +9.0 |"), "{t}");
+        assert!(!t.contains("| rnd |"), "one seed has no test: {t}");
+        assert!(welch_table(&returns[1..]).is_empty(), "no CB, no table");
+    }
 }
