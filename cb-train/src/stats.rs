@@ -56,7 +56,7 @@ pub fn welch(a: &[f32], b: &[f32]) -> Option<Welch> {
         difference: ma - mb,
         t,
         df,
-        p: 2.0 * (1.0 - dist.cdf(t.abs())),
+        p: 2.0 * dist.sf(t.abs()),
     })
 }
 

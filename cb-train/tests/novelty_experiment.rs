@@ -132,9 +132,10 @@ fn the_experiment_runs_resumes_and_reports() {
     assert!(cell.distracted_train_images > 200, "{cell:?}");
     assert_eq!(cell.test_images, 10);
     assert_eq!(cell.scores.len(), 5);
-    // CB and CB-sigma share one training: one training time for both
+    // CB and CB-sigma share one training, charged to CB: CB-sigma's time is
+    // its scoring only
     let secs = |m: Method| cell.scores.iter().find(|s| s.method == m).unwrap().seconds;
-    assert!(secs(Method::CbSigma) >= 0.5 * secs(Method::Cb), "{cell:?}");
+    assert!(secs(Method::CbSigma) < secs(Method::Cb), "{cell:?}");
     let score = |m: Method| cell.score(m).unwrap();
     assert!(score(Method::CbSigma) <= score(Method::Cb), "{cell:?}");
 

@@ -223,8 +223,8 @@ fn a_tiny_run_writes_metrics_checkpoint_and_blobs() {
     assert_eq!(ppo::early_updates(2), 1);
     assert!(run.join(ppo::EARLY_CHECKPOINT).join("meta.json").exists());
     let frames = gradcam::distracted_frames(&cfg.world, 16, 0).unwrap();
-    let [early, late] = gradcam::run_summaries(&run, &frames).unwrap();
-    for c in [early.unwrap(), late.unwrap()] {
+    let [early, late] = gradcam::run_summaries(&run, &frames);
+    for c in [early.unwrap().unwrap(), late.unwrap().unwrap()] {
         assert!(c.frames <= 16 && c.area > 0.0 && c.area < 1.0, "{c:?}");
         assert!(c.frames == 0 || (0.0..=1.0).contains(&c.mass), "{c:?}");
     }
@@ -327,6 +327,21 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     other.rl.ppo.lr = 5e-4;
     assert!(experiment::run(&other, dir.path(), 1, false).is_err());
     assert!(experiment::run(&exp, dir.path(), 0, false).is_err());
+    // a damaged checkpoint costs its Grad-CAM, not the report
+    std::fs::write(
+        dir.path()
+            .join("runs/movement-none-s0/checkpoint/model.bpk"),
+        b"x",
+    )
+    .unwrap();
+    let damaged = experiment::report_only(&exp, dir.path()).unwrap();
+    assert!(
+        damaged
+            .table
+            .contains("Grad-CAM skipped, a checkpoint did not load"),
+        "{}",
+        damaged.table
+    );
     let mut static_only = exp.clone();
     static_only.methods = vec![Method::CbSigma];
     assert!(

@@ -30,6 +30,7 @@ use crate::error::{Error, Result};
 use crate::normalise::ObservationNormaliser;
 use crate::observation::Observation;
 use crate::scratch::{Layout, Regions, first, first_mut};
+use crate::simd::Level;
 use fixed_math::{Q16, ToQ16};
 use plan::{QHead, QPlan, QStep};
 
@@ -160,15 +161,38 @@ impl<'a> QuantModel<'a> {
         obs: &O,
         scratch: &'s mut [i8],
     ) -> Result<QuantOutputs<'s>> {
+        self.infer_at(crate::simd::active(), obs, scratch)
+    }
+
+    /// [`QuantModel::infer`] with the conv and dense loops of `level` (a level
+    /// this machine does not support runs the scalar kernels). Every level
+    /// gives the same outputs, bit for bit.
+    pub fn infer_at<'s, O: Observation + ?Sized>(
+        &self,
+        level: Level,
+        obs: &O,
+        scratch: &'s mut [i8],
+    ) -> Result<QuantOutputs<'s>> {
         let r = self.regions(scratch)?;
         obs.quantise_into(&self.normaliser(), self.plan.input, r.cur)?;
-        self.run(r)
+        self.run(level, r)
     }
 
     /// Run the network on an input already normalised and quantised with
     /// [`QuantModel::input_params`] (no float at all).
     pub fn infer_quantised<'s>(
         &self,
+        input: &[i8],
+        scratch: &'s mut [i8],
+    ) -> Result<QuantOutputs<'s>> {
+        self.infer_quantised_at(crate::simd::active(), input, scratch)
+    }
+
+    /// [`QuantModel::infer_quantised`] with the conv and dense loops of
+    /// `level` (see [`QuantModel::infer_at`]).
+    pub fn infer_quantised_at<'s>(
+        &self,
+        level: Level,
         input: &[i8],
         scratch: &'s mut [i8],
     ) -> Result<QuantOutputs<'s>> {
@@ -180,10 +204,10 @@ impl<'a> QuantModel<'a> {
         }
         let r = self.regions(scratch)?;
         first_mut(r.cur, input.len())?.copy_from_slice(input);
-        self.run(r)
+        self.run(level, r)
     }
 
-    fn run<'s>(&self, r: Regions<'s, i8>) -> Result<QuantOutputs<'s>> {
+    fn run<'s>(&self, level: Level, r: Regions<'s, i8>) -> Result<QuantOutputs<'s>> {
         let (mut cur, mut next) = (r.cur, r.next);
         let mut len = self.plan.sizes.input_len;
         for step in &self.plan.steps {
@@ -191,7 +215,7 @@ impl<'a> QuantModel<'a> {
                 QStep::Conv { shape, lin } => {
                     let out_len = conv_out_len(shape)?;
                     let out = first_mut(next, out_len)?;
-                    kernels::conv2d(shape, lin, first(cur, len)?, r.col, out)?;
+                    kernels::conv2d_at(level, shape, lin, first(cur, len)?, r.col, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = out_len;
                 }
@@ -201,7 +225,7 @@ impl<'a> QuantModel<'a> {
                     lin,
                 } => {
                     let out = first_mut(next, *outputs)?;
-                    kernels::dense(lin, first(cur, *inputs)?, *outputs, out)?;
+                    kernels::dense_at(level, lin, first(cur, *inputs)?, *outputs, out)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = *outputs;
                 }
@@ -220,7 +244,7 @@ impl<'a> QuantModel<'a> {
         let head = |h: Option<QHead<'_>>, buf: &'s mut [i8]| -> Result<Option<QTensor<'s>>> {
             match h {
                 Some(h) => {
-                    kernels::dense(&h.lin, features, h.outputs, buf)?;
+                    kernels::dense_at(level, &h.lin, features, h.outputs, buf)?;
                     Ok(Some(QTensor {
                         q: buf,
                         params: h.out,

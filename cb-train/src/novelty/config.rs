@@ -186,6 +186,16 @@ impl NoveltyConfig {
         }
     }
 
+    /// The methods of the Fig. 3 cells: CB (the paper's figure) always, then
+    /// CB-sigma when it is among `methods` (read from the same compressor).
+    pub fn fig3_methods(&self) -> Vec<Method> {
+        let mut v = vec![Method::Cb];
+        if self.methods.contains(&Method::CbSigma) {
+            v.push(Method::CbSigma);
+        }
+        v
+    }
+
     /// Every unit of the experiment, Fig. 3 first.
     pub fn units(&self) -> Vec<Unit> {
         let mut out = Vec::new();

@@ -44,13 +44,10 @@ pub fn run_unit(
     let t0 = Instant::now();
     let set = training_set(cfg, data, unit)?;
     let test = test_set(data, unit)?;
-    // Fig. 3 cells read CB's compressor only (CB and CB-sigma, one training).
-    let methods: Vec<Method> = cfg
-        .methods
-        .iter()
-        .copied()
-        .filter(|m| unit.distraction.is_some() || m.reads_cb_compressor())
-        .collect();
+    let methods = match unit.distraction {
+        Some(_) => cfg.methods.clone(),
+        None => cfg.fig3_methods(),
+    };
     let mut scores = Vec::new();
     for s in score_all(cfg, &methods, unit, &set, &test)? {
         if s.bonuses.iter().any(|b| !b.is_finite()) {

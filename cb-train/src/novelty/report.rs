@@ -95,7 +95,7 @@ pub fn write_all(
 
     // Fig. 3: one figure per method that reads CB's compressor.
     let fig3 = fig3_curves(cfg, results);
-    for method in cfg.methods.iter().filter(|m| m.reads_cb_compressor()) {
+    for method in &cfg.fig3_methods() {
         let series: Vec<Series> = fig3
             .iter()
             .filter(|c| c.method == *method && !c.p_t.is_empty())
@@ -386,7 +386,7 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
         );
         md.push_str(&heldout_markdown(s));
     }
-    md.push_str("\nFigures: `fig3.png` (CB), `fig3-cb-sigma.png`, `fig4_<distraction>.png`; data: `cells.csv`, `fig4.csv`, `table1.csv`, `heldout.csv`, `summary.json`.\n");
+    md.push_str("\nFigures: `fig3.png` (CB), `fig3-<method>.png` (CB-sigma), `fig4_<distraction>.png`; data: `cells.csv`, `fig4.csv`, `table1.csv`, `heldout.csv`, `summary.json`.\n");
     md
 }
 
@@ -403,7 +403,7 @@ pub fn fig3_file(method: Method) -> String {
 /// One Fig. 3 table per method: mean bonus by retention ratio per class.
 fn fig3_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
     let mut md = String::new();
-    for method in cfg.methods.iter().filter(|m| m.reads_cb_compressor()) {
+    for method in &cfg.fig3_methods() {
         let _ = write!(
             md,
             "\n## Fig. 3: {} test bonus by retention ratio\n\n",

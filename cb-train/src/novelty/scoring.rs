@@ -28,8 +28,9 @@ pub(crate) struct Scored {
     pub method: Method,
     /// Bonus of each test image, in test order.
     pub bonuses: Vec<f64>,
-    /// Training and scoring time; CB and CB-sigma share one training, so
-    /// both include its time.
+    /// Training and scoring time. CB and CB-sigma share one training, which
+    /// is charged to the first of them in `methods` (CB in every
+    /// experiment); the other shows its scoring time only.
     pub seconds: f64,
 }
 
@@ -42,17 +43,15 @@ pub(crate) fn score_all(
     set: &TrainingSet,
     test: &[f32],
 ) -> Result<Vec<Scored>, TrainError> {
-    let mut cb: Option<(Vec<u8>, f64)> = None;
+    let mut cb: Option<Vec<u8>> = None;
     let mut out = Vec::with_capacity(methods.len());
     for &method in methods {
-        if method.reads_cb_compressor() && cb.is_none() {
-            let t = Instant::now();
-            let blob = train_compressor(cfg, cfg.beta, unit, set)?;
-            cb = Some((blob, t.elapsed().as_secs_f64()));
-        }
         let t = Instant::now();
-        let (bonuses, shared) = if method.reads_cb_compressor() {
-            let (blob, train_seconds) = cb
+        if method.reads_cb_compressor() && cb.is_none() {
+            cb = Some(train_compressor(cfg, cfg.beta, unit, set)?);
+        }
+        let bonuses = if method.reads_cb_compressor() {
+            let blob = cb
                 .as_ref()
                 .ok_or(TrainError::Internal("CB compressor not trained"))?;
             let model = cb_core::Model::from_bytes(blob)?;
@@ -63,14 +62,14 @@ pub(crate) fn score_all(
                     p.kl_variance_part()
                 }
             };
-            (read_posteriors(&model, test, read)?, *train_seconds)
+            read_posteriors(&model, test, read)?
         } else {
-            (score(cfg, method, unit, set, test)?, 0.0)
+            score(cfg, method, unit, set, test)?
         };
         out.push(Scored {
             method,
             bonuses,
-            seconds: t.elapsed().as_secs_f64() + shared,
+            seconds: t.elapsed().as_secs_f64(),
         });
     }
     Ok(out)
@@ -107,7 +106,8 @@ fn read_posteriors(
         .collect()
 }
 
-/// Train `method` on a training set and score the test images.
+/// Train `method` (not CB or CB-sigma) on a training set and score the
+/// test images.
 fn score(
     cfg: &NoveltyConfig,
     method: Method,
@@ -119,22 +119,12 @@ fn score(
     let arch = mnist_compressor();
     let len = 28 * 28;
     match method {
-        Method::Cb | Method::CbSigma | Method::CbNoKl => {
-            let beta = if method == Method::CbNoKl {
-                0.0
-            } else {
-                cfg.beta
-            };
-            let blob = train_compressor(cfg, beta, unit, set)?;
-            read_posteriors(
-                &cb_core::Model::from_bytes(&blob)?,
-                test,
-                |p| match method {
-                    Method::Cb => p.bonus,
-                    Method::CbSigma => p.kl_variance_part(),
-                    _ => p.sigma_sum(),
-                },
-            )
+        Method::Cb | Method::CbSigma => Err(TrainError::Internal(
+            "CB and CB-sigma are scored from one shared compressor by score_all",
+        )),
+        Method::CbNoKl => {
+            let blob = train_compressor(cfg, 0.0, unit, set)?;
+            read_posteriors(&cb_core::Model::from_bytes(&blob)?, test, |p| p.sigma_sum())
         }
         Method::Rnd => {
             let trained = rnd::train_rnd(&arch, images, keys, &cfg.train_config(0.0, unit.seed))?;

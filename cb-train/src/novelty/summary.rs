@@ -129,12 +129,12 @@ pub fn complete(map: &[Vec<Option<f64>>]) -> Option<Vec<Vec<f64>>> {
     map.iter().map(|r| r.iter().copied().collect()).collect()
 }
 
-/// The Fig. 3 curve of each Fig. 3 target class, for each method of `cfg`
-/// that reads CB's compressor (the only ones Fig. 3 cells train), CB first.
+/// The Fig. 3 curve of each Fig. 3 target class, for each method of
+/// [`NoveltyConfig::fig3_methods`] (CB first).
 pub fn fig3_curves(cfg: &NoveltyConfig, results: &BTreeMap<String, CellResult>) -> Vec<Fig3Curve> {
-    let methods = cfg.methods.iter().filter(|m| m.reads_cb_compressor());
-    methods
-        .flat_map(|&method| {
+    cfg.fig3_methods()
+        .into_iter()
+        .flat_map(|method| {
             cfg.fig3_targets
                 .iter()
                 .map(move |&target| fig3_curve(cfg, results, method, target))

@@ -7,7 +7,9 @@
 //! last convolutional activation ([`CbNet::conv_maps`]) and `alpha_c` the
 //! spatial mean of the gradient of the chosen action's logit (the policy's
 //! most probable action, before the softmax) with respect to `A_c`. The map
-//! is resized to the frame bilinearly (half-pixel centres). Its *distraction
+//! is resized to the frame bilinearly, each map cell placed at the centre of
+//! its receptive field (from the convolutions' kernels, strides and padding,
+//! [`receptive_centres`]). Its *distraction
 //! mass* is the share of the map's sum on the pixels the boxes cover
 //! ([`treasure_hunt::World::distraction_mask`]); a map spread evenly over
 //! the frame scores the boxes' share of the frame's area.
@@ -115,26 +117,61 @@ pub fn grad_cam(net: &CbNet, frames: &[f32], side: usize) -> Result<Vec<Vec<f32>
     if c == 0 {
         return Err(TrainError::Internal("conv maps without channels"));
     }
+    let centres = receptive_centres(&net.arch);
     Ok(values
         .chunks_exact(h * w)
-        .map(|m| resize_bilinear(m, h, w, side))
+        .map(|m| resize_bilinear(m, [h, w], side, centres))
         .collect())
 }
 
+/// Where the trunk's conv maps sit on the frame: map cell `j` of axis `a` is
+/// centred on input pixel `scale[a] * j + offset[a]` (pixel indices), composed
+/// over the convolutions before the first Flatten (a layer of kernel `k`,
+/// stride `s` and padding `p` centres its output `j` on its input pixel
+/// `s * j - p + (k - 1) / 2`).
+pub fn receptive_centres(arch: &cb_core::blob::Architecture) -> ([f32; 2], [f32; 2]) {
+    let (mut scale, mut offset) = ([1.0f32; 2], [0.0f32; 2]);
+    for layer in &arch.layers {
+        match *layer {
+            cb_core::blob::Layer::Conv2d {
+                kernel,
+                stride,
+                padding,
+                ..
+            } => {
+                for a in 0..2 {
+                    let half = (f32::from(kernel[a]) - 1.0) / 2.0;
+                    offset[a] += scale[a] * (half - f32::from(padding[a]));
+                    scale[a] *= f32::from(stride[a]);
+                }
+            }
+            cb_core::blob::Layer::Flatten => break,
+            _ => {}
+        }
+    }
+    (scale, offset)
+}
+
 /// `src` (`h x w`, row-major) resized to `side x side` by bilinear
-/// interpolation with half-pixel centres (edges clamped).
-pub fn resize_bilinear(src: &[f32], h: usize, w: usize, side: usize) -> Vec<f32> {
-    let coord = |o: usize, n: usize| -> (usize, usize, f32) {
-        let p = ((o as f32 + 0.5) * n as f32 / side as f32 - 0.5).clamp(0.0, (n - 1) as f32);
+/// interpolation, source cell `j` of axis `a` sitting on output pixel
+/// `scale[a] * j + offset[a]` (edges clamped).
+pub fn resize_bilinear(
+    src: &[f32],
+    [h, w]: [usize; 2],
+    side: usize,
+    (scale, offset): ([f32; 2], [f32; 2]),
+) -> Vec<f32> {
+    let coord = |o: usize, n: usize, a: usize| -> (usize, usize, f32) {
+        let p = ((o as f32 - offset[a]) / scale[a]).clamp(0.0, (n - 1) as f32);
         let i = p.floor() as usize;
         let j = (i + 1).min(n - 1);
         (i, j, p - i as f32)
     };
     let mut out = Vec::with_capacity(side * side);
     for y in 0..side {
-        let (y0, y1, fy) = coord(y, h);
+        let (y0, y1, fy) = coord(y, h, 0);
         for x in 0..side {
-            let (x0, x1, fx) = coord(x, w);
+            let (x0, x1, fx) = coord(x, w, 1);
             let at = |r: usize, c: usize| src[r * w + c];
             let top = at(y0, x0) * (1.0 - fx) + at(y0, x1) * fx;
             let bottom = at(y1, x0) * (1.0 - fx) + at(y1, x1) * fx;
@@ -195,12 +232,13 @@ pub fn summarise(net: &CbNet, frames: &DistractedFrames) -> Result<CamSummary, T
 pub const FRAMES: usize = 256;
 
 /// Grad-CAM of a run's early and last policies (`checkpoint-early/`,
-/// `checkpoint/` under `run`), each `None` where the run has no such
-/// checkpoint (runs written before the early one existed).
+/// `checkpoint/` under `run`), each `Ok(None)` where the run has no such
+/// checkpoint (runs written before the early one existed) and an error
+/// where one does not load (so a caller can still report the others).
 pub fn run_summaries(
     run: &Path,
     frames: &DistractedFrames,
-) -> Result<[Option<CamSummary>; 2], TrainError> {
+) -> [Result<Option<CamSummary>, TrainError>; 2] {
     let one = |name: &str| -> Result<Option<CamSummary>, TrainError> {
         let dir = run.join(name);
         if !dir.join("meta.json").is_file() {
@@ -208,7 +246,7 @@ pub fn run_summaries(
         }
         summarise(&load_policy(&dir)?, frames).map(Some)
     };
-    Ok([one(crate::rl::ppo::EARLY_CHECKPOINT)?, one("checkpoint")?])
+    [one(crate::rl::ppo::EARLY_CHECKPOINT), one("checkpoint")]
 }
 
 /// Load a run's policy checkpoint (`checkpoint/` or `checkpoint-early/`)
@@ -225,14 +263,15 @@ mod tests {
 
     #[test]
     fn bilinear_resize_keeps_constants_and_interpolates_between_centres() {
+        let at = ([3.0, 3.0], [1.0, 1.0]);
         assert!(
-            resize_bilinear(&[2.0; 4], 2, 2, 6)
+            resize_bilinear(&[2.0; 4], [2, 2], 6, at)
                 .iter()
                 .all(|&v| (v - 2.0).abs() < 1e-6)
         );
         // two columns 0 and 1 whose centres land at output x = 1 and 4: the
         // pixels outside hold the end values, those between interpolate
-        let r = resize_bilinear(&[0.0, 1.0, 0.0, 1.0], 2, 2, 6);
+        let r = resize_bilinear(&[0.0, 1.0, 0.0, 1.0], [2, 2], 6, at);
         let want = [0.0, 0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0, 1.0];
         for row in r.chunks(6) {
             assert!(
@@ -240,6 +279,37 @@ mod tests {
                 "{row:?}"
             );
         }
+    }
+
+    #[test]
+    fn receptive_centres_compose_over_the_convolutions() {
+        use cb_core::blob::{Activation, Architecture, Heads, InputShape, Layer};
+        let conv = |k, s, p| Layer::Conv2d {
+            out_channels: 4,
+            kernel: [k, k],
+            stride: [s, s],
+            padding: [p, p],
+        };
+        let arch = |layers: Vec<Layer>| Architecture {
+            input: InputShape {
+                channels: 1,
+                height: 24,
+                width: 24,
+            },
+            layers: heapless::Vec::from_slice(&layers).unwrap(),
+            heads: Heads {
+                latent: None,
+                policy_actions: Some(5),
+                value_outputs: None,
+            },
+        };
+        // two 3x3 stride-2 convs padded by 1: output j centred on input 4j
+        let leaky = Layer::Activation(Activation::LeakyRelu { slope: 0.2 });
+        let a = arch(vec![conv(3, 2, 1), leaky, conv(3, 2, 1), Layer::Flatten]);
+        assert_eq!(receptive_centres(&a), ([4.0, 4.0], [0.0, 0.0]));
+        // 4x4 stride 2 unpadded: output j covers input 2j..2j+3, centre 2j + 1.5
+        let b = arch(vec![conv(4, 2, 0), Layer::Flatten]);
+        assert_eq!(receptive_centres(&b), ([2.0, 2.0], [1.5, 1.5]));
     }
 
     #[test]

@@ -189,6 +189,7 @@ pub fn write_all(
         let mut cam_rows = String::new();
         let mut cam_area = Vec::new();
         let mut returns: Vec<(Method, Vec<f32>)> = Vec::new();
+        let mut cam_failures: Vec<String> = Vec::new();
         for &method in &exp.methods {
             let (mut cam_early, mut cam_late) = (Vec::new(), Vec::new());
             let mut ret = Vec::new();
@@ -206,7 +207,12 @@ pub fn write_all(
                 };
                 let dir = run_dir(out, onset, method, seed);
                 let rows = read_metrics(&dir.join("metrics.csv"))?;
-                let [early, late] = gradcam::run_summaries(&dir, &cam_frames)?;
+                let [early, late] = gradcam::run_summaries(&dir, &cam_frames).map(|r| {
+                    r.unwrap_or_else(|e| {
+                        cam_failures.push(format!("{}: {e}", dir.display()));
+                        None
+                    })
+                });
                 let mass = |c: Option<gradcam::CamSummary>| c.map_or(f64::NAN, |c| c.mass);
                 for (v, c) in [(&mut cam_early, early), (&mut cam_late, late)] {
                     if let Some(c) = c {
@@ -338,6 +344,11 @@ pub fn write_all(
             ));
             md.push_str(&cam_rows);
             md.push('\n');
+        }
+        for f in &cam_failures {
+            md.push_str(&format!(
+                "Grad-CAM skipped, a checkpoint did not load: {f}\n\n"
+            ));
         }
         if !series.is_empty() {
             let png = format!("curves-{}.png", onset.name());

@@ -1,10 +1,16 @@
 //! int8 2-D convolution (cross-correlation, as burn's `Conv2d`), one output
 //! position at a time: gather the patch, then one dot product per channel.
+//!
+//! [`conv2d`] is the scalar kernel (the one the Cortex-M firmware runs, and
+//! the oracle of the others); [`conv2d_at`] runs the AVX2 dot products of
+//! [`super::x86`] instead where the level asks for them and the CPU has them.
+//! Both give the same int32 accumulators, so the same int8 outputs.
 
 use super::requant::requant;
 use crate::error::{Error, Result};
 use crate::kernels::conv2d::Conv2dShape;
 use crate::quant::linear::QLinear;
+use crate::simd::Level;
 
 /// `sum_i w[i] * (x[i] - zp)` with TFLM's wrapping int32 accumulator.
 fn dot(w: &[u8], x: &[i8], zp: i32) -> i32 {
@@ -84,10 +90,260 @@ pub(crate) fn conv2d(
     Ok(())
 }
 
+/// [`conv2d`] with the multiply-accumulate loops of `level` (a level this
+/// machine does not support runs the scalar kernel). Bit for bit the same
+/// outputs.
+pub(crate) fn conv2d_at(
+    level: Level,
+    s: &Conv2dShape,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    col: &mut [i8],
+    out: &mut [i8],
+) -> Result<()> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::avx2(level) {
+        return conv2d_avx2(s, lin, input, col, out);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = level;
+    conv2d(s, lin, input, col, out)
+}
+
+/// Output channels whose weight sums and accumulators the AVX2 path keeps on
+/// the stack at a time (2 KiB); wider layers gather each patch once per group.
+#[cfg(target_arch = "x86_64")]
+const GROUP: usize = 256;
+
+#[cfg(target_arch = "x86_64")]
+const PATCH: Error = Error::KernelLength {
+    what: "int8 conv2d patch buffer",
+};
+#[cfg(target_arch = "x86_64")]
+const INPUT: Error = Error::KernelLength {
+    what: "int8 conv2d input",
+};
+
+/// [`conv2d`] with AVX2 dot products; only for a CPU with AVX2.
+///
+/// Per output channel `c` it uses `sum_i w[i] * (x[i] - zp) = sum_i w[i] *
+/// x[i] - zp * sum_i w[i]` (modulo 2^32, as the scalar kernel's wrapping
+/// accumulator): `bias[c] - zp * sum_i w[i]` is computed once per call, the
+/// patch sum `sum_i w[i] * x[i]` per position ([`super::x86::dot_rows`]).
+/// Padding taps hold the clamped zero point, as in the scalar kernel, and
+/// so contribute `w * (pad - zp)` in both. Lengths are checked up front; a
+/// weight of -128 (which the plan rejects) runs the scalar kernel.
+#[cfg(target_arch = "x86_64")]
+fn conv2d_avx2(
+    s: &Conv2dShape,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    col: &mut [i8],
+    out: &mut [i8],
+) -> Result<()> {
+    use super::x86;
+    let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
+    let k = s.patch_len().ok_or(Error::SizeOverflow)?;
+    let plane = oh.checked_mul(ow).ok_or(Error::SizeOverflow)?;
+    let input_len = s
+        .in_c
+        .checked_mul(s.in_h)
+        .and_then(|n| n.checked_mul(s.in_w))
+        .ok_or(Error::SizeOverflow)?;
+    let weights = s.out_c.checked_mul(k).ok_or(Error::SizeOverflow)?;
+    let outputs = s.out_c.checked_mul(plane).ok_or(Error::SizeOverflow)?;
+    if col.len() < k {
+        return Err(PATCH);
+    }
+    let x = input.get(..input_len).ok_or(INPUT)?;
+    let weight = lin.weight.get(..weights).ok_or(Error::KernelLength {
+        what: "int8 conv2d weight",
+    })?;
+    if out.len() < outputs {
+        return Err(Error::KernelLength {
+            what: "int8 conv2d output",
+        });
+    }
+    if k == 0 || plane == 0 {
+        return conv2d(s, lin, input, col, out);
+    }
+    let pad = lin.in_zp.clamp(-128, 127) as i8;
+    let mut base = [0i32; GROUP];
+    let mut acc = [0i32; GROUP];
+    let mut c0 = 0;
+    while c0 < s.out_c {
+        let n = GROUP.min(s.out_c - c0);
+        let rows = weight.get(c0 * k..(c0 + n) * k).ok_or(Error::KernelLength {
+            what: "int8 conv2d weight",
+        })?;
+        let (Some(base), Some(acc)) = (base.get_mut(..n), acc.get_mut(..n)) else {
+            return Err(Error::SizeOverflow);
+        };
+        // SAFETY: `conv2d_avx2` runs only where the CPU has AVX2.
+        if unsafe { x86::row_sums(rows, k, base) } {
+            return conv2d(s, lin, input, col, out);
+        }
+        for (c, b) in base.iter_mut().enumerate() {
+            let bias = lin.bias.get(c0 + c).ok_or(Error::KernelLength {
+                what: "int8 conv2d bias",
+            })?;
+            *b = bias.wrapping_sub(lin.in_zp.wrapping_mul(*b));
+        }
+        let outs = out
+            .get_mut(c0 * plane..(c0 + n) * plane)
+            .ok_or(Error::KernelLength {
+                what: "int8 conv2d output",
+            })?;
+        let patch = col.get_mut(..k).ok_or(PATCH)?;
+        for oy in 0..oh {
+            for ox in 0..ow {
+                gather(s, x, [oy, ox], pad, patch)?;
+                // SAFETY: as above.
+                unsafe { x86::dot_rows(patch, rows, k, acc) };
+                let p = oy * ow + ox;
+                for (c, (&b, &a)) in base.iter().zip(acc.iter()).enumerate() {
+                    *outs.get_mut(c * plane + p).ok_or(Error::KernelLength {
+                        what: "int8 conv2d output",
+                    })? = requant(b.wrapping_add(a), lin, c0 + c)?;
+                }
+            }
+        }
+        c0 += n;
+    }
+    Ok(())
+}
+
+/// The patch of output position `[oy, ox]` in `col` (`k` bytes), the values
+/// [`conv2d`] gathers: a tap outside the input reads `pad`. A patch whose
+/// kernel rows all lie inside the input rows is copied a row at a time
+/// ([`gather_inside`]); others tap by tap.
+#[cfg(target_arch = "x86_64")]
+fn gather(s: &Conv2dShape, x: &[i8], [oy, ox]: [usize; 2], pad: i8, col: &mut [i8]) -> Result<()> {
+    let [kh, kw] = s.kernel;
+    let (y0, x0) = (oy * s.stride[0], ox * s.stride[1]);
+    let plane = s.in_h * s.in_w;
+    if let (Some(ys), Some(xs)) = (y0.checked_sub(s.padding[0]), x0.checked_sub(s.padding[1]))
+        && ys + kh <= s.in_h
+        && xs + kw <= s.in_w
+    {
+        let start = ys * s.in_w + xs;
+        let g = Inside {
+            start,
+            plane,
+            in_w: s.in_w,
+            in_c: s.in_c,
+            kh,
+        };
+        return match kw {
+            1 => gather_inside::<1>(g, x, col),
+            2 => gather_inside::<2>(g, x, col),
+            3 => gather_inside::<3>(g, x, col),
+            4 => gather_inside::<4>(g, x, col),
+            5 => gather_inside::<5>(g, x, col),
+            6 => gather_inside::<6>(g, x, col),
+            7 => gather_inside::<7>(g, x, col),
+            8 => gather_inside::<8>(g, x, col),
+            _ => {
+                let mut rows = col.chunks_exact_mut(kw.max(1));
+                for c in 0..s.in_c {
+                    for ky in 0..kh {
+                        let at = start + c * plane + ky * s.in_w;
+                        let src = x.get(at..at + kw).ok_or(INPUT)?;
+                        rows.next().ok_or(PATCH)?.copy_from_slice(src);
+                    }
+                }
+                Ok(())
+            }
+        };
+    }
+    let mut rows = col.chunks_exact_mut(kw.max(1));
+    for c in 0..s.in_c {
+        let channel = x.get(c * plane..(c + 1) * plane).ok_or(INPUT)?;
+        for ky in 0..kh {
+            let row = rows.next().ok_or(PATCH)?;
+            let line = (y0 + ky)
+                .checked_sub(s.padding[0])
+                .filter(|&y| y < s.in_h)
+                .and_then(|y| channel.get(y * s.in_w..(y + 1) * s.in_w));
+            match line {
+                None => row.fill(pad),
+                Some(line) => {
+                    for (kx, v) in row.iter_mut().enumerate() {
+                        *v = (x0 + kx)
+                            .checked_sub(s.padding[1])
+                            .and_then(|ix| line.get(ix))
+                            .copied()
+                            .unwrap_or(pad);
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Where an inside patch starts and how its rows are spaced.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Inside {
+    /// Index of the patch's top-left tap in the first channel.
+    start: usize,
+    plane: usize,
+    in_w: usize,
+    in_c: usize,
+    kh: usize,
+}
+
+/// [`gather`] for a patch inside the input with `KW`-wide kernel rows: one
+/// fixed-size copy per row.
+#[cfg(target_arch = "x86_64")]
+fn gather_inside<const KW: usize>(g: Inside, x: &[i8], col: &mut [i8]) -> Result<()> {
+    let mut rows = col.as_chunks_mut::<KW>().0.iter_mut();
+    for c in 0..g.in_c {
+        let mut at = g.start + c * g.plane;
+        for _ in 0..g.kh {
+            let src = x.get(at..).and_then(|r| r.first_chunk::<KW>()).ok_or(INPUT)?;
+            *rows.next().ok_or(PATCH)? = *src;
+            at += g.in_w;
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
+    extern crate std;
     use super::*;
     use crate::quant::kernels::testing::{Fixture, Int8s, oracle};
+    use std::vec::Vec;
+
+    /// The kernel at every level this machine runs ([`conv2d`] first): all
+    /// must return the same result and, when it is `Ok`, write the same
+    /// outputs (each level starts from differently filled outputs, so one
+    /// that leaves an output unwritten disagrees). Returns that result.
+    fn at_every_level(
+        s: &Conv2dShape,
+        lin: &QLinear<'_>,
+        x: &[i8],
+        col: &mut [i8],
+        out: &mut [i8],
+    ) -> Result<()> {
+        let mut first: Option<(Result<()>, Vec<i8>)> = None;
+        for (i, level) in crate::simd::supported().enumerate() {
+            out.fill(i as i8 * 37 - 50);
+            let r = conv2d_at(level, s, lin, x, col, out);
+            match &first {
+                None => first = Some((r, out.to_vec())),
+                Some((want, outs)) => {
+                    assert_eq!(r, *want, "{} vs the scalar kernel", level.name());
+                    if r.is_ok() {
+                        assert_eq!(out, &outs[..], "{} vs the scalar kernel", level.name());
+                    }
+                }
+            }
+        }
+        first.map_or(Ok(()), |(r, _)| r)
+    }
 
     fn shape(
         in_c: usize,
@@ -160,7 +416,7 @@ mod tests {
         let n = s.out_c * s.positions().unwrap();
         let (mut got, mut want) = ([0i8; 512], [0i8; 512]);
         let mut col = [0i8; 128];
-        conv2d(&s, &f.lin(), x, &mut col, &mut got[..n]).unwrap();
+        at_every_level(&s, &f.lin(), x, &mut col, &mut got[..n]).unwrap();
         reference(&s, &f, in_zp, out_zp, x, &mut want[..n]);
         assert_eq!(
             got[..n],
@@ -203,7 +459,7 @@ mod tests {
         let f = Fixture::new(&[127; 18], &[0, -2_000_000], &[1.0, 1.0], -128, 0);
         let mut out = [0i8; 2];
         let mut col = [0i8; 9];
-        conv2d(
+        at_every_level(
             &shape(1, [3, 3], 2, 3, 1, 0),
             &f.lin(),
             &x,
@@ -222,7 +478,7 @@ mod tests {
         let mut out = [0i8; 4];
         let mut col = [0i8; 4];
         let x = [1, 2, 3, 4, 5, 6, 7, 8, 9];
-        conv2d(
+        at_every_level(
             &shape(1, [3, 3], 1, 2, 1, 0),
             &f.lin(),
             &x,
@@ -238,7 +494,7 @@ mod tests {
         let s = shape(1, [3, 3], 1, 2, 1, 0);
         let f = Fixture::new(&[1, 0, 0], &[0], &[1.0], 0, 0);
         let (x, mut col, mut out) = ([0i8; 9], [0i8; 4], [0i8; 4]);
-        let e = conv2d(&s, &f.lin(), &x, &mut col, &mut out).unwrap_err();
+        let e = at_every_level(&s, &f.lin(), &x, &mut col, &mut out).unwrap_err();
         assert_eq!(
             e,
             Error::KernelLength {
@@ -246,21 +502,21 @@ mod tests {
             }
         );
         let f = Fixture::new(&[1, 0, 0, 1], &[0], &[1.0], 0, 0);
-        let e = conv2d(&s, &f.lin(), &x, &mut col[..3], &mut out).unwrap_err();
+        let e = at_every_level(&s, &f.lin(), &x, &mut col[..3], &mut out).unwrap_err();
         assert_eq!(
             e,
             Error::KernelLength {
                 what: "int8 conv2d patch buffer"
             }
         );
-        let e = conv2d(&s, &f.lin(), &x[..8], &mut col, &mut out).unwrap_err();
+        let e = at_every_level(&s, &f.lin(), &x[..8], &mut col, &mut out).unwrap_err();
         assert_eq!(
             e,
             Error::KernelLength {
                 what: "int8 conv2d input"
             }
         );
-        let e = conv2d(&s, &f.lin(), &x, &mut col, &mut out[..3]).unwrap_err();
+        let e = at_every_level(&s, &f.lin(), &x, &mut col, &mut out[..3]).unwrap_err();
         assert_eq!(
             e,
             Error::KernelLength {

@@ -1,9 +1,14 @@
 //! int8 fully connected layer (and head) with burn's `[in, out]` weight
 //! layout.
+//!
+//! [`dense`] is the scalar kernel (the firmware's, and the oracle);
+//! [`dense_at`] runs the AVX2 loop of [`super::x86`] where the level asks for
+//! it and the CPU has it, with the same int32 accumulators.
 
 use super::requant::requant;
 use crate::error::{Error, Result};
 use crate::quant::linear::QLinear;
+use crate::simd::Level;
 
 /// Outputs accumulated together (one row slice of the weight per input).
 const BLOCK: usize = 16;
@@ -44,10 +49,114 @@ pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [
     Ok(())
 }
 
+/// [`dense`] with the multiply-accumulate loop of `level` (a level this
+/// machine does not support runs the scalar kernel). Bit for bit the same
+/// outputs.
+pub(crate) fn dense_at(
+    level: Level,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    outputs: usize,
+    out: &mut [i8],
+) -> Result<()> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::avx2(level) && (-128..=127).contains(&lin.in_zp) {
+        return dense_avx2(lin, input, outputs, out);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = level;
+    dense(lin, input, outputs, out)
+}
+
+/// [`dense`] with AVX2 sums ([`super::x86::dense_block`]: 64, 32 or 16
+/// outputs per pass over the inputs), then the bias and the requantisation
+/// per output as in [`dense`]. Only for a CPU with AVX2 and an int8 input
+/// zero point; lengths are checked up front.
+#[cfg(target_arch = "x86_64")]
+fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
+    use super::x86::DENSE_LANES as L;
+    let needed = input.len().checked_mul(outputs).ok_or(Error::SizeOverflow)?;
+    let w = lin.weight.get(..needed).ok_or(Error::KernelLength {
+        what: "int8 dense weight",
+    })?;
+    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
+        what: "int8 dense output",
+    })?;
+    let mut o0 = 0;
+    while o0 < outputs {
+        let left = outputs - o0;
+        // SAFETY: `dense_avx2` runs only where the CPU has AVX2, with an int8
+        // zero point (both checked by `dense_at`).
+        o0 += unsafe {
+            if left > 2 * L {
+                block::<4>(lin, input, w, o0, out)
+            } else if left > L {
+                block::<2>(lin, input, w, o0, out)
+            } else {
+                block::<1>(lin, input, w, o0, out)
+            }
+        }?;
+    }
+    Ok(())
+}
+
+/// Outputs `o0..` (up to `16 V` of them) of [`dense_avx2`]; returns how
+/// many.
+///
+/// # Safety
+/// The CPU must support AVX2 and `lin.in_zp` must be an int8.
+#[cfg(target_arch = "x86_64")]
+unsafe fn block<const V: usize>(
+    lin: &QLinear<'_>,
+    input: &[i8],
+    w: &[u8],
+    o0: usize,
+    out: &mut [i8],
+) -> Result<usize> {
+    let outputs = out.len();
+    // SAFETY: the caller's.
+    let acc = unsafe { super::x86::dense_block::<V>(input, lin.in_zp, w, outputs, o0) };
+    let n = (V * super::x86::DENSE_LANES).min(outputs.saturating_sub(o0));
+    let dst = out.get_mut(o0..o0 + n).ok_or(Error::KernelLength {
+        what: "int8 dense output",
+    })?;
+    for (j, (o, &a)) in dst.iter_mut().zip(acc.as_flattened()).enumerate() {
+        let b = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
+            what: "int8 dense bias",
+        })?;
+        *o = requant(b.wrapping_add(a), lin, o0 + j)?;
+    }
+    Ok(n)
+}
+
 #[cfg(test)]
 mod tests {
+    extern crate std;
     use super::*;
     use crate::quant::kernels::testing::{Fixture, Int8s, oracle};
+    use std::vec::Vec;
+
+    /// The kernel at every level this machine runs ([`dense`] first): all
+    /// must return the same result and, when it is `Ok`, write the same
+    /// outputs (each level starts from differently filled outputs). Returns
+    /// that result.
+    fn at_every_level(lin: &QLinear<'_>, x: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
+        let mut first: Option<(Result<()>, Vec<i8>)> = None;
+        for (i, level) in crate::simd::supported().enumerate() {
+            out.fill(i as i8 * 37 - 50);
+            let r = dense_at(level, lin, x, outputs, out);
+            match &first {
+                None => first = Some((r, out.to_vec())),
+                Some((want, outs)) => {
+                    assert_eq!(r, *want, "{} vs the scalar kernel", level.name());
+                    if r.is_ok() {
+                        assert_eq!(out, &outs[..], "{} vs the scalar kernel", level.name());
+                    }
+                }
+            }
+        }
+        first.map_or(Ok(()), |(r, _)| r)
+    }
 
     /// The product written out: an exact accumulator per output, then the
     /// oracle.
@@ -77,7 +186,7 @@ mod tests {
         let x: [i8; 128] = core::array::from_fn(|_| g.int8());
         let x = &x[..inputs];
         let (mut got, mut want) = ([0i8; 64], [0i8; 64]);
-        dense(&f.lin(), x, outputs, &mut got[..outputs]).unwrap();
+        at_every_level(&f.lin(), x, outputs, &mut got[..outputs]).unwrap();
         reference(&f, in_zp, out_zp, x, &mut want[..outputs]);
         assert_eq!(
             got[..outputs],
@@ -102,7 +211,7 @@ mod tests {
         let f = Fixture::new(&[127, -127, 127, -127], &[0, 0], &[1.0, 1.0], -128, 0);
         let mut out = [0i8; 2];
         // Inputs [127, 127] - (-128) = 255 each: 255 * 127 * 2 and -255 * 127 * 2.
-        dense(&f.lin(), &[127, 127], 2, &mut out).unwrap();
+        at_every_level(&f.lin(), &[127, 127], 2, &mut out).unwrap();
         assert_eq!(out, [127, -128]);
     }
 
@@ -112,11 +221,11 @@ mod tests {
         // scale 1, zero points 0: y = [1 - 8 + 1, 2 - 10 - 1, 3 - 12] = [-6, -9, -9].
         let f = Fixture::new(&[1, 2, 3, 4, 5, 6], &[1, -1, 0], &[1.0; 3], 0, 0);
         let mut out = [0i8; 3];
-        dense(&f.lin(), &[1, -2], 3, &mut out).unwrap();
+        at_every_level(&f.lin(), &[1, -2], 3, &mut out).unwrap();
         assert_eq!(out, [-6, -9, -9]);
         // The input zero point shifts x: x - 1 = [0, -3] -> [1 - 12, -1 - 15, 0 - 18].
         let f = Fixture::new(&[1, 2, 3, 4, 5, 6], &[1, -1, 0], &[1.0; 3], 1, 0);
-        dense(&f.lin(), &[1, -2], 3, &mut out).unwrap();
+        at_every_level(&f.lin(), &[1, -2], 3, &mut out).unwrap();
         assert_eq!(out, [-11, -16, -18]);
     }
 
@@ -124,14 +233,14 @@ mod tests {
     fn wrong_lengths_are_kernel_length_errors() {
         let f = Fixture::new(&[1; 6], &[0; 3], &[1.0; 3], 0, 0);
         let mut out = [0i8; 3];
-        let e = dense(&f.lin(), &[1, 2, 3], 3, &mut out).unwrap_err();
+        let e = at_every_level(&f.lin(), &[1, 2, 3], 3, &mut out).unwrap_err();
         assert_eq!(
             e,
             Error::KernelLength {
                 what: "int8 dense weight"
             }
         );
-        let e = dense(&f.lin(), &[1, 2], 3, &mut out[..2]).unwrap_err();
+        let e = at_every_level(&f.lin(), &[1, 2], 3, &mut out[..2]).unwrap_err();
         assert_eq!(
             e,
             Error::KernelLength {
@@ -139,7 +248,7 @@ mod tests {
             }
         );
         let f = Fixture::new(&[1; 6], &[0; 2], &[1.0; 2], 0, 0);
-        let e = dense(&f.lin(), &[1, 2], 3, &mut out).unwrap_err();
+        let e = at_every_level(&f.lin(), &[1, 2], 3, &mut out).unwrap_err();
         assert_eq!(
             e,
             Error::KernelLength {

@@ -4,15 +4,29 @@
 //! They run on sizes the int8 plan checked at load time; a slice whose length
 //! disagrees with them is [`crate::Error::KernelLength`] (a bug in cb-core's
 //! planning), never a panic. Each file's tests check its kernel against a
-//! direct loop over TFLM's arithmetic ([`crate::quant::fixed`]).
+//! direct loop over TFLM's arithmetic ([`crate::quant::fixed`]), at every
+//! [`crate::simd::Level`] this machine runs.
+//!
+//! The conv and dense kernels have a scalar version (`conv2d`, `dense`: the
+//! one the Cortex-M firmware runs, and the oracle of the others) and AVX2
+//! multiply-accumulate loops (`x86.rs`) that `conv2d_at` and `dense_at` pick
+//! at run time through [`crate::simd`], exactly as the f32 kernels do. The
+//! SIMD loops compute the same int32 accumulators (integer sums modulo 2^32,
+//! whatever their order) and hand them to the same scalar requantisation,
+//! so every level gives the same int8 outputs, bit for bit (`levels.rs`
+//! checks this on random layers).
 
 mod activation;
 mod conv2d;
 mod dense;
+#[cfg(test)]
+mod levels;
 mod requant;
 #[cfg(test)]
 mod testing;
+#[cfg(target_arch = "x86_64")]
+mod x86;
 
 pub(crate) use activation::{leaky_relu, relu};
-pub(crate) use conv2d::conv2d;
-pub(crate) use dense::dense;
+pub(crate) use conv2d::conv2d_at;
+pub(crate) use dense::dense_at;

@@ -62,6 +62,12 @@ pub struct RunSpec {
 /// (also written to the run folder).
 pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>), TrainError> {
     cfg.validate()?;
+    if !Method::FIG5.contains(&spec.method) {
+        return Err(TrainError::Config(format!(
+            "{} is not a Treasure Hunt method",
+            spec.method.label()
+        )));
+    }
     let out = &spec.out;
     std::fs::create_dir_all(out).map_err(|e| TrainError::io(out, e))?;
     let mut cfg = cfg.clone();
@@ -203,9 +209,6 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         };
         let losses;
         (net, losses) = optimise(net, &mut optim, explorer.as_mut(), &u, &mut rng, &device)?;
-        if update + 1 == early_updates(updates) {
-            save_checkpoint(&out.join(EARLY_CHECKPOINT), &net, &optim, &cfg, update + 1)?;
-        }
 
         let probe_bonus = probe.mean_bonus(explorer.as_ref(), &stats, cfg.bonus.clip)?;
         episodes += r.ended.len();
@@ -243,6 +246,10 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         };
         log.append(&row)?;
         rows.push(row);
+        // After the update's timing, so the write is not counted in it.
+        if update + 1 == early_updates(updates) {
+            save_checkpoint(&out.join(EARLY_CHECKPOINT), &net, &optim, &cfg, update + 1)?;
+        }
         bar.set_message(format!(
             "items/1k {:.1} ret {:.1}",
             row.items_per_1k,
