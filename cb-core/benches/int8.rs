@@ -1,7 +1,9 @@
 //! int8 against f32 forward passes (posterior + bonus) at batch 1, measured in
 //! one run, for the Atari-sized compressor and the small onboard one; the
 //! int8 models are quantised from the same random f32 models with 64
-//! calibration observations.
+//! calibration observations. Both precisions run at the kernel level
+//! `cb_core::simd::active()` picks; `int8_scalar_bonus_f32` is the int8 pass
+//! with the scalar (portable) kernels, for comparison.
 //!
 //! `cargo bench -p cb-core --bench int8`
 
@@ -9,6 +11,7 @@ use cb_blob::quantise::quantise;
 use cb_blob::random::{atari_compressor, random_blob, random_observation, small_compressor};
 use cb_core::Model;
 use cb_core::quant::QuantModel;
+use cb_core::simd::{self, Level};
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use std::hint::black_box;
 
@@ -34,13 +37,15 @@ fn int8_vs_f32(c: &mut Criterion) {
         let mut fs = vec![0.0f32; model.scratch_len()];
         let mut qs = vec![0i8; qmodel.scratch_len()];
         println!(
-            "{name}: {} MACs; blob f32 {} B, int8 {} B ({:.1}%); scratch f32 {} B, int8 {} B",
+            "{name}: {} MACs; blob f32 {} B, int8 {} B ({:.1}%); scratch f32 {} B, int8 {} B; \
+             kernels {}",
             model.macs(),
             f32_bytes.len(),
             q_bytes.len(),
             100.0 * q_bytes.len() as f64 / f32_bytes.len() as f64,
             4 * model.scratch_len(),
-            qmodel.scratch_len()
+            qmodel.scratch_len(),
+            simd::active().name()
         );
         group.throughput(Throughput::Elements(model.macs() as u64));
         group.bench_function(BenchmarkId::new("f32", name), |b| {
@@ -61,6 +66,17 @@ fn int8_vs_f32(c: &mut Criterion) {
                         .expect("int8"),
                 )
             })
+        });
+        group.bench_function(BenchmarkId::new("int8_scalar_bonus_f32", name), |b| {
+            simd::cap(Some(Level::Portable));
+            b.iter(|| {
+                black_box(
+                    qmodel
+                        .bonus_f32(black_box(&obs[..]), &mut qs)
+                        .expect("int8"),
+                )
+            });
+            simd::cap(None);
         });
         group.bench_function(BenchmarkId::new("int8_bonus_fixed", name), |b| {
             b.iter(|| {

@@ -24,8 +24,9 @@
 //! - `std`: implements `std::error::Error` for [`Error`]. Nothing else.
 //! - `micromath`: faster approximate `exp`/`ln`/`sqrt`; the bonus error bound is
 //!   stated and tested in `tests/micromath_error.rs`.
-//! - `portable`: the portable kernels only, whatever the CPU supports
-//!   ([`simd`] otherwise picks AVX2 + FMA at run time where present).
+//! - `portable`: the portable kernels only (f32, and the scalar int8 ones),
+//!   whatever the CPU supports ([`simd`] otherwise picks AVX2 + FMA at run
+//!   time where present).
 #![no_std]
 #![deny(missing_docs)]
 #![deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)]

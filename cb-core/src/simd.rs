@@ -1,4 +1,5 @@
-//! Which vector instructions the f32 kernels use, chosen at run time.
+//! Which vector instructions the f32 and int8 kernels use, chosen at run
+//! time.
 //!
 //! Binaries are built for the baseline of their target (plain x86-64:
 //! SSE2), so they run on any CPU of it; the hot loops (the convolution
@@ -9,6 +10,13 @@
 //! rounds each multiply-add once instead of twice, so levels agree to a few
 //! ulp of the sum of the magnitudes (the tests hold every level to the
 //! portable one and to the f64 reference).
+//!
+//! The int8 kernels of [`crate::quant::QuantModel`] follow the same levels:
+//! at [`Level::Avx2Fma`] their multiply-accumulate loops use AVX2 integer
+//! instructions, and [`Level::Portable`] runs the scalar kernels (the
+//! Cortex-M firmware's, and the oracle). Integer sums do not depend on their
+//! order, and the requantisation is the same scalar code at every level, so
+//! int8 outputs are bit-identical across levels (the tests check it).
 //!
 //! [`cap`] lowers the level for the whole process (tests and benchmarks
 //! compare levels in one run); the `portable` feature pins the portable
@@ -21,7 +29,8 @@ use core::sync::atomic::{AtomicU8, Ordering};
 pub enum Level {
     /// Plain Rust loops (auto-vectorised for the target's baseline).
     Portable = 1,
-    /// x86-64 AVX2 with fused multiply-add: 8 f32 lanes per instruction.
+    /// x86-64 AVX2 with fused multiply-add: 8 f32 lanes per instruction
+    /// (32 int8 lanes for the int8 kernels).
     Avx2Fma = 2,
 }
 
@@ -77,7 +86,7 @@ pub fn cap(level: Option<Level>) -> Level {
     active()
 }
 
-/// Whether kernels asked for `level` take the AVX2 + FMA path: it is asked
+/// Whether kernels asked for `level` take the AVX2 (+ FMA) path: it is asked
 /// for and this machine has it (always false off x86-64).
 pub(crate) fn avx2(level: Level) -> bool {
     level.min(detected()) == Level::Avx2Fma

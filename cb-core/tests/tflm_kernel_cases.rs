@@ -72,6 +72,11 @@
 //! value head itself. Layouts are converted (NHWC -> CHW, OHWI -> OIHW,
 //! `[out, in]` -> `[in, out]`) and a batch is run one sample at a time.
 //!
+//! Every case runs at every kernel level this machine supports
+//! ([`QuantModel::infer_quantised_at`] with each of
+//! `cb_core::simd::supported()`: the scalar kernels, then the AVX2 ones where
+//! the CPU has them), and every level must give the same bytes.
+//!
 //! # Ported: 18 TFLM test cases
 //!
 //! conv_test.cc (8): SimpleTestQuantizedPerChannel, SimpleTestQuantized4bitPerChannel,
@@ -519,12 +524,25 @@ fn quant_blob(
     }
 }
 
-/// The value head's int8 output for an int8 input.
+/// The value head's int8 output for an int8 input, at every kernel level
+/// this machine runs (the scalar kernels first); every level must give the
+/// same bytes, and those are returned, so each case below checks every
+/// level.
 fn run(bytes: &[u8], input: &[i8]) -> Vec<i8> {
     let model = QuantModel::from_bytes(bytes).unwrap();
-    let mut scratch = vec![0i8; model.scratch_len()];
-    let out = model.infer_quantised(input, &mut scratch).unwrap();
-    out.values.unwrap().q.to_vec()
+    let mut got: Option<Vec<i8>> = None;
+    for level in cb_core::simd::supported() {
+        let mut scratch = vec![0i8; model.scratch_len()];
+        let out = model
+            .infer_quantised_at(level, input, &mut scratch)
+            .unwrap();
+        let q = out.values.unwrap().q.to_vec();
+        match &got {
+            None => got = Some(q),
+            Some(first) => assert_eq!(&q, first, "{} vs the scalar kernels", level.name()),
+        }
+    }
+    got.unwrap()
 }
 
 /// The two assertions of every case: bit for bit against TFLM's reference

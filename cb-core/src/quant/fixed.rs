@@ -31,6 +31,15 @@ pub fn rounding_divide_by_pot(x: i32, exponent: i32) -> i32 {
 
 /// `x * multiplier * 2^(shift - 31)`, rounded as TFLM rounds it.
 pub fn multiply_by_quantized_multiplier(x: i32, r: Requant) -> i32 {
+    multiply_by_quantized_multiplier_inlined(x, r)
+}
+
+/// [`multiply_by_quantized_multiplier`] itself (its one definition), always
+/// inlined: the AVX2 int8 kernels requantise with it inside their output
+/// loops. Everything else calls the function above, whose code this leaves
+/// as it was.
+#[inline(always)]
+pub(crate) fn multiply_by_quantized_multiplier_inlined(x: i32, r: Requant) -> i32 {
     let left = r.shift.max(0);
     let right = (-r.shift).max(0);
     let shifted = if left >= 31 {

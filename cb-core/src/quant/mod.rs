@@ -7,6 +7,13 @@
 //! [`fixed::multiply_by_quantized_multiplier`], bit for bit as TFLM does it.
 //! No float is used between the quantised input and the int8 head outputs.
 //!
+//! The conv and dense multiply-accumulate loops run at the
+//! [`crate::simd`] level: [`QuantModel::infer`] and the bonus methods at
+//! [`crate::simd::active`], [`QuantModel::infer_at`] and
+//! [`QuantModel::infer_quantised_at`] at the one given. The scalar kernels
+//! (the portable level, the firmware's) are the oracle; the AVX2 ones give the
+//! same int8 outputs bit for bit.
+//!
 //! The observation is normalised with the blob's f32 statistics and quantised
 //! once per pixel (`infer`), or supplied already quantised
 //! ([`QuantModel::infer_quantised`]) by a pipeline that has no FPU.
@@ -236,7 +243,14 @@ impl<'a> QuantModel<'a> {
                     out_zp,
                     identity,
                     alpha,
-                } => kernels::leaky_relu(first_mut(cur, *n)?, *in_zp, *out_zp, *identity, *alpha),
+                } => kernels::leaky_relu_at(
+                    level,
+                    first_mut(cur, *n)?,
+                    *in_zp,
+                    *out_zp,
+                    *identity,
+                    *alpha,
+                ),
                 QStep::Nothing => {}
             }
         }

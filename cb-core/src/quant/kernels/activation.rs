@@ -2,6 +2,7 @@
 
 use crate::blob::Requant;
 use crate::quant::fixed::multiply_by_quantized_multiplier;
+use crate::simd::Level;
 
 /// ReLU in place: real `max(x, 0)` is `max(q, zp)` on the same scale.
 pub(crate) fn relu(x: &mut [i8], zp: i32) {
@@ -22,6 +23,40 @@ pub(crate) fn leaky_relu(x: &mut [i8], in_zp: i32, out_zp: i32, identity: Requan
         *v = y.clamp(-128, 127) as i8;
     }
 }
+
+/// [`leaky_relu`] as `level` runs it: at the AVX2 level (on x86-64 hosts; the
+/// firmware runs [`leaky_relu`] as it is), a layer of more than 256 values
+/// goes through a table of [`leaky_relu`]'s outputs for the 256 int8 inputs
+/// (it is a function of the one input value), built by [`leaky_relu`] itself
+/// first, so the outputs are the same bit for bit.
+pub(crate) fn leaky_relu_at(
+    level: Level,
+    x: &mut [i8],
+    in_zp: i32,
+    out_zp: i32,
+    identity: Requant,
+    alpha: Requant,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::avx2(level) && x.len() > TABLE {
+        // table[b] is the output for the input whose byte is b.
+        let mut table: [i8; TABLE] = core::array::from_fn(|b| b as u8 as i8);
+        leaky_relu(&mut table, in_zp, out_zp, identity, alpha);
+        for v in x {
+            if let Some(&y) = table.get(usize::from(*v as u8)) {
+                *v = y;
+            }
+        }
+        return;
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = level;
+    leaky_relu(x, in_zp, out_zp, identity, alpha);
+}
+
+/// Entries of the leaky ReLU table: one per int8 value.
+#[cfg(target_arch = "x86_64")]
+const TABLE: usize = 256;
 
 #[cfg(test)]
 mod tests {
@@ -59,18 +94,29 @@ mod tests {
         ] {
             let identity = quantize_multiplier(id).unwrap();
             let alpha = quantize_multiplier(id * slope).unwrap();
-            let mut x = all_int8();
-            leaky_relu(&mut x, in_zp, out_zp, identity, alpha);
-            for (i, &v) in x.iter().enumerate() {
-                let d = i64::from(i as i32 - 128 - in_zp);
-                let r = if d >= 0 { identity } else { alpha };
-                // `oracle` is `clamp(mbqm(d, r) + out_zp)` in i64.
-                assert_eq!(
-                    v,
-                    oracle(d, r, out_zp),
-                    "input {} ({id}, {slope})",
-                    i as i32 - 128
-                );
+            // Every int8 input once (the per-value loop at every level), and
+            // three times over in a scrambled order (long enough for the
+            // table of the levels above portable).
+            let once = all_int8();
+            let thrice: [i8; 768] = core::array::from_fn(|i| ((i * 97 + 11) % 256) as u8 as i8);
+            for level in crate::simd::supported() {
+                for x in [&once[..], &thrice[..]] {
+                    let mut y = [0i8; 768];
+                    let y = &mut y[..x.len()];
+                    y.copy_from_slice(x);
+                    leaky_relu_at(level, y, in_zp, out_zp, identity, alpha);
+                    for (&q, &v) in x.iter().zip(y.iter()) {
+                        let d = i64::from(i32::from(q) - in_zp);
+                        let r = if d >= 0 { identity } else { alpha };
+                        // `oracle` is `clamp(mbqm(d, r) + out_zp)` in i64.
+                        assert_eq!(
+                            v,
+                            oracle(d, r, out_zp),
+                            "{} input {q} ({id}, {slope})",
+                            level.name()
+                        );
+                    }
+                }
             }
         }
     }
@@ -81,8 +127,10 @@ mod tests {
         // -31.75 -> -32, 127 -> 127.
         let identity = quantize_multiplier(1.0).unwrap();
         let alpha = quantize_multiplier(0.25).unwrap();
-        let mut x = [8i8, -8, -127, 127, 0];
-        leaky_relu(&mut x, 0, 0, identity, alpha);
-        assert_eq!(x, [8, -2, -32, 127, 0]);
+        for level in crate::simd::supported() {
+            let mut x = [8i8, -8, -127, 127, 0];
+            leaky_relu_at(level, &mut x, 0, 0, identity, alpha);
+            assert_eq!(x, [8, -2, -32, 127, 0]);
+        }
     }
 }

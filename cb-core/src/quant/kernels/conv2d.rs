@@ -110,10 +110,16 @@ pub(crate) fn conv2d_at(
     conv2d(s, lin, input, col, out)
 }
 
-/// Output channels whose weight sums and accumulators the AVX2 path keeps on
-/// the stack at a time (2 KiB); wider layers gather each patch once per group.
+/// Output channels the AVX2 path computes together; wider layers gather each
+/// patch once per group of them.
 #[cfg(target_arch = "x86_64")]
-const GROUP: usize = 256;
+const GROUP: usize = 64;
+
+/// Output positions whose accumulators the AVX2 path keeps (with [`GROUP`]:
+/// 4 KiB of stack) before requantising them a channel at a time, so that the
+/// channel's rescale stays in registers across them.
+#[cfg(target_arch = "x86_64")]
+const POSITIONS: usize = 16;
 
 #[cfg(target_arch = "x86_64")]
 const PATCH: Error = Error::KernelLength {
@@ -141,6 +147,7 @@ fn conv2d_avx2(
     col: &mut [i8],
     out: &mut [i8],
 ) -> Result<()> {
+    use super::requant::{clamp_int8, rescale};
     use super::x86;
     let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
     let k = s.patch_len().ok_or(Error::SizeOverflow)?;
@@ -169,14 +176,23 @@ fn conv2d_avx2(
     }
     let pad = lin.in_zp.clamp(-128, 127) as i8;
     let mut base = [0i32; GROUP];
-    let mut acc = [0i32; GROUP];
+    let mut rq = [crate::blob::Requant {
+        multiplier: 0,
+        shift: 0,
+    }; GROUP];
+    // acc[j * GROUP + c]: position `p0 + j`, channel `c0 + c`.
+    let mut acc = [0i32; GROUP * POSITIONS];
+    // The patch when it is at most 16 bytes (`x86::dot_short_rows`).
+    let mut short = [0i8; x86::HALF];
     let mut c0 = 0;
     while c0 < s.out_c {
         let n = GROUP.min(s.out_c - c0);
-        let rows = weight.get(c0 * k..(c0 + n) * k).ok_or(Error::KernelLength {
-            what: "int8 conv2d weight",
-        })?;
-        let (Some(base), Some(acc)) = (base.get_mut(..n), acc.get_mut(..n)) else {
+        let rows = weight
+            .get(c0 * k..(c0 + n) * k)
+            .ok_or(Error::KernelLength {
+                what: "int8 conv2d weight",
+            })?;
+        let (Some(base), Some(rq)) = (base.get_mut(..n), rq.get_mut(..n)) else {
             return Err(Error::SizeOverflow);
         };
         // SAFETY: `conv2d_avx2` runs only where the CPU has AVX2.
@@ -189,24 +205,63 @@ fn conv2d_avx2(
             })?;
             *b = bias.wrapping_sub(lin.in_zp.wrapping_mul(*b));
         }
+        for (c, r) in rq.iter_mut().enumerate() {
+            *r = super::requant::params(lin, c0 + c)?;
+        }
         let outs = out
             .get_mut(c0 * plane..(c0 + n) * plane)
             .ok_or(Error::KernelLength {
                 what: "int8 conv2d output",
             })?;
         let patch = col.get_mut(..k).ok_or(PATCH)?;
-        for oy in 0..oh {
-            for ox in 0..ow {
-                gather(s, x, [oy, ox], pad, patch)?;
-                // SAFETY: as above.
-                unsafe { x86::dot_rows(patch, rows, k, acc) };
-                let p = oy * ow + ox;
-                for (c, (&b, &a)) in base.iter().zip(acc.iter()).enumerate() {
-                    *outs.get_mut(c * plane + p).ok_or(Error::KernelLength {
-                        what: "int8 conv2d output",
-                    })? = requant(b.wrapping_add(a), lin, c0 + c)?;
+        let mut p0 = 0;
+        while p0 < plane {
+            let m = POSITIONS.min(plane - p0);
+            for (j, a) in acc.chunks_exact_mut(GROUP).take(m).enumerate() {
+                let p = p0 + j;
+                let a = a.get_mut(..n).unwrap_or(&mut []);
+                let (Some(oy), Some(ox)) = (p.checked_div(ow), p.checked_rem(ow)) else {
+                    return Err(Error::SizeOverflow);
+                };
+                let at = [oy, ox];
+                if k <= x86::HALF {
+                    gather(s, x, at, pad, short.get_mut(..k).ok_or(PATCH)?)?;
+                    // SAFETY: as above.
+                    unsafe { x86::dot_short_rows(&short, rows, k, a) };
+                } else {
+                    gather(s, x, at, pad, patch)?;
+                    // SAFETY: as above.
+                    unsafe { x86::dot_rows(patch, rows, k, a) };
                 }
             }
+            for (c, ((&b, &r), dst)) in base
+                .iter()
+                .zip(rq.iter())
+                .zip(outs.chunks_exact_mut(plane))
+                .enumerate()
+            {
+                let dst = dst.get_mut(p0..p0 + m).ok_or(Error::KernelLength {
+                    what: "int8 conv2d output",
+                })?;
+                let mut v = [0i32; POSITIONS];
+                let accs = acc.iter().skip(c).step_by(GROUP);
+                if r.shift <= 0 && r.multiplier != i32::MIN {
+                    // The same loop; in this branch the compiler knows the
+                    // rescale's left shift is 0 and drops its cases for a
+                    // left shift and for `multiplier == i32::MIN`.
+                    for (v, a) in v.iter_mut().zip(accs) {
+                        *v = rescale(b.wrapping_add(*a), r, lin.out_zp);
+                    }
+                } else {
+                    for (v, a) in v.iter_mut().zip(accs) {
+                        *v = rescale(b.wrapping_add(*a), r, lin.out_zp);
+                    }
+                }
+                for (o, &v) in dst.iter_mut().zip(&v) {
+                    *o = clamp_int8(v);
+                }
+            }
+            p0 += m;
         }
         c0 += n;
     }
@@ -302,7 +357,10 @@ fn gather_inside<const KW: usize>(g: Inside, x: &[i8], col: &mut [i8]) -> Result
     for c in 0..g.in_c {
         let mut at = g.start + c * g.plane;
         for _ in 0..g.kh {
-            let src = x.get(at..).and_then(|r| r.first_chunk::<KW>()).ok_or(INPUT)?;
+            let src = x
+                .get(at..)
+                .and_then(|r| r.first_chunk::<KW>())
+                .ok_or(INPUT)?;
             *rows.next().ok_or(PATCH)? = *src;
             at += g.in_w;
         }

@@ -75,7 +75,10 @@ pub(crate) fn dense_at(
 #[cfg(target_arch = "x86_64")]
 fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
     use super::x86::DENSE_LANES as L;
-    let needed = input.len().checked_mul(outputs).ok_or(Error::SizeOverflow)?;
+    let needed = input
+        .len()
+        .checked_mul(outputs)
+        .ok_or(Error::SizeOverflow)?;
     let w = lin.weight.get(..needed).ok_or(Error::KernelLength {
         what: "int8 dense weight",
     })?;
@@ -120,11 +123,22 @@ unsafe fn block<const V: usize>(
     let dst = out.get_mut(o0..o0 + n).ok_or(Error::KernelLength {
         what: "int8 dense output",
     })?;
-    for (j, (o, &a)) in dst.iter_mut().zip(acc.as_flattened()).enumerate() {
+    let mut v = [[0i32; super::x86::DENSE_LANES]; V];
+    for (j, (v, &a)) in v
+        .as_flattened_mut()
+        .iter_mut()
+        .zip(acc.as_flattened())
+        .take(n)
+        .enumerate()
+    {
         let b = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
             what: "int8 dense bias",
         })?;
-        *o = requant(b.wrapping_add(a), lin, o0 + j)?;
+        let r = super::requant::params(lin, o0 + j)?;
+        *v = super::requant::rescale(b.wrapping_add(a), r, lin.out_zp);
+    }
+    for (o, &v) in dst.iter_mut().zip(v.as_flattened()) {
+        *o = super::requant::clamp_int8(v);
     }
     Ok(n)
 }

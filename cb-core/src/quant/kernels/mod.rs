@@ -27,6 +27,6 @@ mod testing;
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
-pub(crate) use activation::{leaky_relu, relu};
+pub(crate) use activation::{leaky_relu_at, relu};
 pub(crate) use conv2d::conv2d_at;
 pub(crate) use dense::dense_at;

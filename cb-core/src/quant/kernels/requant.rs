@@ -4,21 +4,60 @@
 use crate::blob::Requant;
 use crate::error::{Error, Result};
 use crate::quant::fixed::multiply_by_quantized_multiplier;
+#[cfg(target_arch = "x86_64")]
+use crate::quant::fixed::multiply_by_quantized_multiplier_inlined;
 use crate::quant::linear::QLinear;
 
 /// `clamp(acc * M[channel] + out_zp, -128, 127)` with TFLM's rounding
 /// ([`multiply_by_quantized_multiplier`]) and a saturating zero-point add.
 pub(super) fn requant(acc: i32, lin: &QLinear<'_>, channel: usize) -> Result<i8> {
-    let r = Requant {
+    let r = params(lin, channel)?;
+    Ok(to_int8(
+        multiply_by_quantized_multiplier(acc, r),
+        lin.out_zp,
+    ))
+}
+
+/// The multiplier and shift of `channel`.
+#[inline]
+pub(super) fn params(lin: &QLinear<'_>, channel: usize) -> Result<Requant> {
+    Ok(Requant {
         multiplier: lin.multiplier.get(channel).ok_or(Error::KernelLength {
             what: "int8 requantisation multiplier",
         })?,
         shift: lin.shift.get(channel).ok_or(Error::KernelLength {
             what: "int8 requantisation shift",
         })?,
-    };
-    let v = multiply_by_quantized_multiplier(acc, r).saturating_add(lin.out_zp);
-    Ok(v.clamp(-128, 127) as i8)
+    })
+}
+
+/// [`requant`] before its int8 clamp ([`clamp_int8`]), with the channel's
+/// parameters already read and the rescale inlined, for the AVX2 kernels'
+/// output loops: the same arithmetic, from the same definitions. (They
+/// clamp in a separate loop, which compiles to vector saturation instead of
+/// a branch per output: saturated outputs are common and unpredictable.)
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(super) fn rescale(acc: i32, r: Requant, out_zp: i32) -> i32 {
+    add_zero_point(multiply_by_quantized_multiplier_inlined(acc, r), out_zp)
+}
+
+/// The zero point added (saturating) and the int8 clamp.
+#[inline(always)]
+fn to_int8(v: i32, out_zp: i32) -> i8 {
+    clamp_int8(add_zero_point(v, out_zp))
+}
+
+/// The saturating zero-point add of the output stage.
+#[inline(always)]
+fn add_zero_point(v: i32, out_zp: i32) -> i32 {
+    v.saturating_add(out_zp)
+}
+
+/// The int8 clamp of the output stage.
+#[inline(always)]
+pub(super) fn clamp_int8(v: i32) -> i8 {
+    v.clamp(-128, 127) as i8
 }
 
 #[cfg(test)]
