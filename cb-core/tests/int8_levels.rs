@@ -7,67 +7,20 @@
 
 use cb_blob::quantise::quantise;
 use cb_blob::random::{random_blob, random_observation};
-use cb_core::blob::{Activation, Architecture, Heads, InputShape, Layer};
 use cb_core::quant::{QuantModel, QuantOutputs};
 use cb_core::simd::{self, Level};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
-fn random_arch(rng: &mut StdRng) -> Architecture {
-    let c = rng.random_range(1..=5);
-    let (h0, w0) = (rng.random_range(4..=24usize), rng.random_range(4..=24usize));
-    let (mut h, mut w) = (h0, w0);
-    let mut layers = heapless::Vec::new();
-    let act = |rng: &mut StdRng| match rng.random_range(0..3) {
-        0 => Activation::Relu,
-        // The int8 leaky ReLU takes slopes in [0, 1).
-        1 => Activation::LeakyRelu {
-            slope: rng.random_range(0.0..0.5),
-        },
-        _ => Activation::Identity,
-    };
-    for _ in 0..rng.random_range(1..=3) {
-        let k = [rng.random_range(1..=5usize), rng.random_range(1..=5usize)];
-        let s = [rng.random_range(1..=3usize), rng.random_range(1..=3usize)];
-        let p = [rng.random_range(0..=2usize), rng.random_range(0..=2usize)];
-        if h + 2 * p[0] < k[0] || w + 2 * p[1] < k[1] {
-            break;
-        }
-        let out = rng.random_range(1..=40);
-        layers
-            .push(Layer::Conv2d {
-                out_channels: out as u16,
-                kernel: k.map(|x| x as u16),
-                stride: s.map(|x| x as u16),
-                padding: p.map(|x| x as u16),
-            })
-            .unwrap();
-        layers.push(Layer::Activation(act(rng))).unwrap();
-        h = (h + 2 * p[0] - k[0]) / s[0] + 1;
-        w = (w + 2 * p[1] - k[1]) / s[1] + 1;
-    }
-    layers.push(Layer::Flatten).unwrap();
-    for _ in 0..rng.random_range(0..=2) {
-        layers
-            .push(Layer::Dense {
-                out: rng.random_range(1..=80),
-            })
-            .unwrap();
-        layers.push(Layer::Activation(act(rng))).unwrap();
-    }
-    Architecture {
-        input: InputShape {
-            channels: c as u16,
-            height: h0 as u16,
-            width: w0 as u16,
-        },
-        layers,
-        heads: Heads {
-            latent: Some(rng.random_range(1..=70)),
-            policy_actions: rng.random_bool(0.5).then(|| rng.random_range(1..=6)),
-            value_outputs: rng.random_bool(0.5).then(|| rng.random_range(1..=2)),
-        },
-    }
-}
+mod common;
+
+/// Sizes of this file's random architectures.
+const LIMITS: common::Limits = common::Limits {
+    channels: 5,
+    side: 24,
+    conv_out: 40,
+    dense_out: 80,
+    latent: 70,
+};
 
 /// Every head's int8 values, in order (empty for a head the model lacks).
 type Heads8 = Vec<Vec<i8>>;
@@ -93,7 +46,7 @@ fn random_int8_models_are_bit_identical_at_every_level() {
     let mut rng = StdRng::seed_from_u64(13);
     let mut cases = 0;
     while cases < 120 {
-        let arch = random_arch(&mut rng);
+        let arch = common::random_arch(&mut rng, &LIMITS);
         let blob = random_blob(arch, rng.random()).unwrap();
         let len: usize = {
             let a = &blob.architecture.input;
@@ -144,7 +97,7 @@ fn the_default_entry_points_run_the_active_level() {
     // `infer` is `infer_at(simd::active())`; with the levels bit-identical
     // the outputs agree whatever that level is.
     let mut rng = StdRng::seed_from_u64(7);
-    let blob = random_blob(random_arch(&mut rng), 3).unwrap();
+    let blob = random_blob(common::random_arch(&mut rng, &LIMITS), 3).unwrap();
     let a = &blob.architecture.input;
     let len = usize::from(a.channels) * usize::from(a.height) * usize::from(a.width);
     let calib = random_observation(len * 8, 5);

@@ -5,64 +5,19 @@
 use cb_blob::OwnedBlob;
 use cb_blob::random::random_blob;
 use cb_core::Model;
-use cb_core::blob::{Activation, Architecture, Heads, InputShape, Layer};
+use cb_core::blob::{Activation, Layer};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 
-fn random_arch(rng: &mut StdRng) -> Architecture {
-    let c = rng.random_range(1..=3);
-    let (h0, w0) = (rng.random_range(4..=20usize), rng.random_range(4..=20usize));
-    let (mut h, mut w) = (h0, w0);
-    let mut layers = heapless::Vec::new();
-    let act = |rng: &mut StdRng| match rng.random_range(0..3) {
-        0 => Activation::Relu,
-        1 => Activation::LeakyRelu {
-            slope: rng.random_range(0.0..0.5),
-        },
-        _ => Activation::Identity,
-    };
-    for _ in 0..rng.random_range(1..=3) {
-        let k = [rng.random_range(1..=5usize), rng.random_range(1..=5usize)];
-        let s = [rng.random_range(1..=3usize), rng.random_range(1..=3usize)];
-        let p = [rng.random_range(0..=2usize), rng.random_range(0..=2usize)];
-        if h + 2 * p[0] < k[0] || w + 2 * p[1] < k[1] {
-            break;
-        }
-        let out = rng.random_range(1..=24);
-        layers
-            .push(Layer::Conv2d {
-                out_channels: out as u16,
-                kernel: k.map(|x| x as u16),
-                stride: s.map(|x| x as u16),
-                padding: p.map(|x| x as u16),
-            })
-            .unwrap();
-        layers.push(Layer::Activation(act(rng))).unwrap();
-        h = (h + 2 * p[0] - k[0]) / s[0] + 1;
-        w = (w + 2 * p[1] - k[1]) / s[1] + 1;
-    }
-    layers.push(Layer::Flatten).unwrap();
-    for _ in 0..rng.random_range(0..=2) {
-        layers
-            .push(Layer::Dense {
-                out: rng.random_range(1..=40),
-            })
-            .unwrap();
-        layers.push(Layer::Activation(act(rng))).unwrap();
-    }
-    Architecture {
-        input: InputShape {
-            channels: c as u16,
-            height: h0 as u16,
-            width: w0 as u16,
-        },
-        layers,
-        heads: Heads {
-            latent: Some(rng.random_range(1..=64)),
-            policy_actions: rng.random_bool(0.5).then(|| rng.random_range(1..=6)),
-            value_outputs: rng.random_bool(0.5).then(|| rng.random_range(1..=2)),
-        },
-    }
-}
+mod common;
+
+/// Sizes of this file's random architectures.
+const LIMITS: common::Limits = common::Limits {
+    channels: 3,
+    side: 20,
+    conv_out: 24,
+    dense_out: 40,
+    latent: 64,
+};
 
 /// Naive f64 forward pass straight from the owned tensors.
 struct Reference<'a>(&'a OwnedBlob);
@@ -208,7 +163,7 @@ fn random_architectures_at_the_active_level() {
     let mut worst_rel = 0.0f64;
     let mut cases = 0;
     while cases < 150 {
-        let arch = random_arch(&mut rng);
+        let arch = common::random_arch(&mut rng, &LIMITS);
         let blob = random_blob(arch, rng.random()).unwrap();
         let bytes = blob.to_bytes().unwrap();
         cases += 1;

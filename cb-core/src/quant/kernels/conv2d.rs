@@ -372,8 +372,7 @@ fn gather_inside<const KW: usize>(g: Inside, x: &[i8], col: &mut [i8]) -> Result
 mod tests {
     extern crate std;
     use super::*;
-    use crate::quant::kernels::testing::{Fixture, Int8s, oracle};
-    use std::vec::Vec;
+    use crate::quant::kernels::testing::{self, Fixture, Int8s, oracle};
 
     /// The kernel at every level this machine runs ([`conv2d`] first): all
     /// must return the same result and, when it is `Ok`, write the same
@@ -386,21 +385,7 @@ mod tests {
         col: &mut [i8],
         out: &mut [i8],
     ) -> Result<()> {
-        let mut first: Option<(Result<()>, Vec<i8>)> = None;
-        for (i, level) in crate::simd::supported().enumerate() {
-            out.fill(i as i8 * 37 - 50);
-            let r = conv2d_at(level, s, lin, x, col, out);
-            match &first {
-                None => first = Some((r, out.to_vec())),
-                Some((want, outs)) => {
-                    assert_eq!(r, *want, "{} vs the scalar kernel", level.name());
-                    if r.is_ok() {
-                        assert_eq!(out, &outs[..], "{} vs the scalar kernel", level.name());
-                    }
-                }
-            }
-        }
-        first.map_or(Ok(()), |(r, _)| r)
+        testing::at_every_level(out, |level, out| conv2d_at(level, s, lin, x, col, out))
     }
 
     fn shape(

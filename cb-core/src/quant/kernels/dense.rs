@@ -147,29 +147,14 @@ unsafe fn block<const V: usize>(
 mod tests {
     extern crate std;
     use super::*;
-    use crate::quant::kernels::testing::{Fixture, Int8s, oracle};
-    use std::vec::Vec;
+    use crate::quant::kernels::testing::{self, Fixture, Int8s, oracle};
 
     /// The kernel at every level this machine runs ([`dense`] first): all
     /// must return the same result and, when it is `Ok`, write the same
     /// outputs (each level starts from differently filled outputs). Returns
     /// that result.
     fn at_every_level(lin: &QLinear<'_>, x: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-        let mut first: Option<(Result<()>, Vec<i8>)> = None;
-        for (i, level) in crate::simd::supported().enumerate() {
-            out.fill(i as i8 * 37 - 50);
-            let r = dense_at(level, lin, x, outputs, out);
-            match &first {
-                None => first = Some((r, out.to_vec())),
-                Some((want, outs)) => {
-                    assert_eq!(r, *want, "{} vs the scalar kernel", level.name());
-                    if r.is_ok() {
-                        assert_eq!(out, &outs[..], "{} vs the scalar kernel", level.name());
-                    }
-                }
-            }
-        }
-        first.map_or(Ok(()), |(r, _)| r)
+        testing::at_every_level(out, |level, out| dense_at(level, lin, x, outputs, out))
     }
 
     /// The product written out: an exact accumulator per output, then the

@@ -110,3 +110,29 @@ impl Int8s {
         (self.0 >> 24) as u8 as i8
     }
 }
+
+/// Run `kernel` at every level this machine runs (the scalar kernel first):
+/// all must return the same result and, when it is `Ok`, write the same
+/// `out` (each level starts from a differently filled `out`, so one that
+/// leaves an output unwritten disagrees). Returns that result.
+pub(crate) fn at_every_level(
+    out: &mut [i8],
+    mut kernel: impl FnMut(crate::simd::Level, &mut [i8]) -> crate::Result<()>,
+) -> crate::Result<()> {
+    extern crate std;
+    let mut first: Option<(crate::Result<()>, std::vec::Vec<i8>)> = None;
+    for (i, level) in crate::simd::supported().enumerate() {
+        out.fill(i as i8 * 37 - 50);
+        let r = kernel(level, out);
+        match &first {
+            None => first = Some((r, out.to_vec())),
+            Some((want, outs)) => {
+                assert_eq!(r, *want, "{} vs the scalar kernel", level.name());
+                if r.is_ok() {
+                    assert_eq!(out, &outs[..], "{} vs the scalar kernel", level.name());
+                }
+            }
+        }
+    }
+    first.map_or(Ok(()), |(r, _)| r)
+}
