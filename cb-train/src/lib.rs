@@ -10,6 +10,7 @@
 pub mod atomic_dir;
 pub mod bench;
 pub mod checkpoint;
+pub mod conv_gemm;
 pub mod data;
 pub mod error;
 pub mod export;

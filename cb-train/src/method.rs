@@ -1,6 +1,6 @@
 //! The novelty measures and exploration bonuses under test, one name table
 //! for both experiments: the key used in files, folders, settings and flags
-//! (serde and clap both spell it in kebab case: `cb`, `cb-sigma`,
+//! (serde and clap both spell it in kebab case: `cb`, `cb-std`, `cb-sigma`,
 //! `cb-no-kl`, `rnd`, `dynamics`, `sim-hash`, `none`) and the paper's label
 //! for tables.
 
@@ -26,6 +26,13 @@ pub enum Method {
     /// the prior, the compressor trained to predict the target (the label in
     /// the static experiment, the extrinsic return in PPO).
     Cb,
+    /// CB whose compressor predicts the standardised extrinsic return
+    /// `(R - mean) / std` (running statistics of the returns seen so far)
+    /// instead of the raw `R` (PPO only). With returns of about 100 the
+    /// squared error of the raw return dwarfs `beta * KL`, and the posterior
+    /// means grow to carry the return's scale; standardising keeps the KL
+    /// term binding whatever the task's reward scale.
+    CbStd,
     /// CB's compressor, trained exactly as for CB; bonus = the variance part
     /// of CB's KL, `0.5 * sum(sigma^2 - 1 - ln sigma^2)`, without the mean
     /// part `0.5 * sum(mu^2)`. The mean part carries the code's free scale
@@ -46,8 +53,9 @@ pub enum Method {
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 7] = [
+    pub const ALL: [Method; 8] = [
         Method::Cb,
+        Method::CbStd,
         Method::CbSigma,
         Method::CbNoKl,
         Method::Rnd,
@@ -56,10 +64,21 @@ impl Method {
         Method::None,
     ];
 
-    /// The six of the paper's Fig. 5 (Treasure Hunt), in table order: the
-    /// default methods of `cb-train treasure-hunt`.
+    /// The six of the paper's Fig. 5 (Treasure Hunt), in table order.
     pub const FIG5: [Method; 6] = [
         Method::Cb,
+        Method::CbNoKl,
+        Method::Rnd,
+        Method::Dynamics,
+        Method::SimHash,
+        Method::None,
+    ];
+
+    /// Every Treasure Hunt method: the paper's six and CB-std (the default
+    /// methods of `cb-train treasure-hunt`), in table order.
+    pub const TREASURE_HUNT: [Method; 7] = [
+        Method::Cb,
+        Method::CbStd,
         Method::CbNoKl,
         Method::Rnd,
         Method::Dynamics,
@@ -88,6 +107,7 @@ impl Method {
     pub fn key(self) -> &'static str {
         match self {
             Method::Cb => "cb",
+            Method::CbStd => "cb-std",
             Method::CbSigma => "cb-sigma",
             Method::CbNoKl => "cb-no-kl",
             Method::Rnd => "rnd",
@@ -101,6 +121,7 @@ impl Method {
     pub fn label(self) -> &'static str {
         match self {
             Method::Cb => "CB",
+            Method::CbStd => "CB-std",
             Method::CbSigma => "CB-sigma",
             Method::CbNoKl => "CB-noKL",
             Method::Rnd => "RND",
@@ -154,8 +175,19 @@ mod tests {
             Method::FIG5
                 .iter()
                 .chain(&Method::STATIC)
-                .all(|m| Method::ALL.contains(m))
+                .all(|m| Method::TREASURE_HUNT.contains(m) || Method::STATIC.contains(m))
         );
-        assert!(!Method::FIG5.contains(&Method::CbSigma));
+        assert!(
+            Method::FIG5
+                .iter()
+                .all(|m| Method::TREASURE_HUNT.contains(m))
+        );
+        assert!(!Method::TREASURE_HUNT.contains(&Method::CbSigma));
+        assert!(!Method::STATIC.contains(&Method::CbStd));
+        assert!(
+            Method::ALL
+                .iter()
+                .all(|m| Method::TREASURE_HUNT.contains(m) || Method::STATIC.contains(m))
+        );
     }
 }

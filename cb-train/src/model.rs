@@ -10,6 +10,7 @@ use burn::tensor::activation;
 use cb_core::TensorSlot;
 use cb_core::blob::{Activation, Architecture, Layer};
 
+use crate::conv_gemm::{self, ConvGeometry, ConvKernel};
 use crate::error::TrainError;
 
 /// The CB network. `decoder` is `q_phi(y|z)`: it maps a latent sample to the
@@ -34,6 +35,9 @@ pub struct CbNet {
     /// The architecture this network was built from.
     #[module(skip)]
     pub arch: Architecture,
+    /// What computes the convolutions ([`ConvKernel::Gemm`] unless set).
+    #[module(skip)]
+    pub conv_kernel: ConvKernel,
 }
 
 /// Activations between layers: rank 4 before Flatten, rank 2 after.
@@ -121,7 +125,15 @@ impl CbNet {
                 _ => None,
             },
             arch: arch.clone(),
+            conv_kernel: ConvKernel::default(),
         })
+    }
+
+    /// This network with its convolutions computed by `kernel` (the same
+    /// function up to f32 summation order; see [`crate::conv_gemm`]).
+    pub fn with_conv_kernel(mut self, kernel: ConvKernel) -> Self {
+        self.conv_kernel = kernel;
+        self
     }
 
     /// [`CbNet::new`] with burn's generator seeded by `seed` (see
@@ -181,9 +193,29 @@ impl CbNet {
             .count();
         for layer in &self.arch.layers[from..to] {
             act = match (layer, act) {
-                (Layer::Conv2d { .. }, Act::Image(x)) => {
+                (
+                    Layer::Conv2d {
+                        kernel,
+                        stride,
+                        padding,
+                        ..
+                    },
+                    Act::Image(x),
+                ) => {
                     ci += 1;
-                    Act::Image(self.convs[ci - 1].forward(x))
+                    let conv = &self.convs[ci - 1];
+                    Act::Image(match self.conv_kernel {
+                        ConvKernel::Burn => conv.forward(x),
+                        ConvKernel::Gemm => conv_gemm::conv2d(
+                            conv,
+                            ConvGeometry {
+                                kernel: kernel.map(usize::from),
+                                stride: stride.map(usize::from),
+                                padding: padding.map(usize::from),
+                            },
+                            x,
+                        ),
+                    })
                 }
                 (Layer::Dense { .. }, Act::Flat(x)) => {
                     di += 1;

@@ -13,6 +13,7 @@ use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use cb_core::blob::{Architecture, Heads};
 
+use crate::conv_gemm::ConvKernel;
 use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::train::{scalar, training_device};
@@ -89,6 +90,13 @@ impl RndPair {
             target: CbNet::new_seeded(arch, None, &device, seed ^ TARGET_SALT)?.valid(),
             optim: AdamConfig::new().init(),
         })
+    }
+
+    /// The pair with its convolutions computed by `kernel`.
+    pub fn with_conv_kernel(mut self, kernel: ConvKernel) -> Self {
+        self.predictor = self.predictor.with_conv_kernel(kernel);
+        self.target = self.target.with_conv_kernel(kernel);
+        self
     }
 
     /// The target's features of `x` (on the inference device), to train on.

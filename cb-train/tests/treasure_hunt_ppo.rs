@@ -130,7 +130,7 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
     let b = batch(&r, &norm, &next_norm, side);
     let all: Vec<usize> = (0..b.len()).collect();
     assert!(cb_train::rl::exploration::build(Method::CbSigma, &cfg, 1).is_err());
-    for method in Method::FIG5 {
+    for method in Method::TREASURE_HUNT {
         let mut m = cb_train::rl::exploration::build(method, &cfg, 1).unwrap();
         assert_eq!(m.method(), method);
         let first = m.rewards(&b).unwrap();
@@ -146,15 +146,26 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
                 let again = m.rewards(&b).unwrap();
                 assert!(again.iter().zip(&first).all(|(a, f)| a < f), "{again:?}");
             }
-            Method::Rnd | Method::Dynamics | Method::Cb | Method::CbNoKl | Method::CbSigma => {
+            Method::Rnd
+            | Method::Dynamics
+            | Method::Cb
+            | Method::CbStd
+            | Method::CbNoKl
+            | Method::CbSigma => {
                 let before = m.train_step(&b, &all).unwrap();
                 let mut after = before;
                 for _ in 0..60 {
                     m.rewards(&b).unwrap();
                     after = m.train_step(&b, &all).unwrap();
                 }
+                // CB-std's target is standardised (variance 1), so no part of
+                // its loss is a mean the bias alone can fit: it falls slower.
+                let (factor, start) = match method {
+                    Method::CbStd => (0.9, 2.0),
+                    _ => (0.5, f32::INFINITY),
+                };
                 assert!(
-                    after < 0.5 * before,
+                    after < factor * before && before < start,
                     "{method:?}: loss {before} -> {after} on a fixed batch"
                 );
             }
@@ -496,24 +507,35 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
 
 #[test]
 fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
+    use cb_train::conv_gemm::ConvKernel;
+    use cb_train::rl::bench::Setup;
     let dir = tempfile::tempdir().unwrap();
-    let actors = [ActorKind::CbCore, ActorKind::Burn];
+    let setups = [
+        Setup {
+            actor: ActorKind::CbCore,
+            conv: ConvKernel::Gemm,
+        },
+        Setup {
+            actor: ActorKind::Burn,
+            conv: ConvKernel::Burn,
+        },
+    ];
     let speeds =
-        cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &actors, 1, 2, dir.path()).unwrap();
-    let names: Vec<(&str, ActorKind)> = speeds
+        cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &setups, 1, 2, dir.path()).unwrap();
+    let names: Vec<(&str, ActorKind, ConvKernel)> = speeds
         .iter()
-        .map(|s| (s.method.as_str(), s.actor))
+        .map(|s| (s.method.as_str(), s.actor, s.conv))
         .collect();
     assert_eq!(
         names,
         [
-            ("none", ActorKind::CbCore),
-            ("cb", ActorKind::CbCore),
-            ("none", ActorKind::Burn),
-            ("cb", ActorKind::Burn)
+            ("none", ActorKind::CbCore, ConvKernel::Gemm),
+            ("cb", ActorKind::CbCore, ConvKernel::Gemm),
+            ("none", ActorKind::Burn, ConvKernel::Burn),
+            ("cb", ActorKind::Burn, ConvKernel::Burn)
         ]
     );
-    // Each actor's PPO alone is its own baseline.
+    // Each setup's PPO alone is its own baseline.
     assert_eq!((speeds[0].overhead, speeds[2].overhead), (1.0, 1.0));
     assert!(
         speeds
@@ -530,7 +552,7 @@ fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
         "CB spends time in its model"
     );
     assert!((speeds[0].overhead_within - 1.0).abs() < 0.05);
-    assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &actors, 0, 1, dir.path()).is_err());
+    assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &setups, 0, 1, dir.path()).is_err());
     assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &[], 1, 1, dir.path()).is_err());
 }
 

@@ -149,7 +149,7 @@ fn score(
                 })
                 .collect()
         }
-        Method::Dynamics | Method::None => Err(TrainError::Config(format!(
+        Method::CbStd | Method::Dynamics | Method::None => Err(TrainError::Config(format!(
             "{} is not a static novelty measure",
             method.label()
         ))),

@@ -6,6 +6,7 @@ use std::path::Path;
 use serde::Serialize;
 use treasure_hunt::Onset;
 
+use crate::conv_gemm::ConvKernel;
 use crate::error::TrainError;
 use crate::rl::config::{ActorKind, RlConfig};
 use crate::rl::exploration::Method;
@@ -19,13 +20,16 @@ pub struct Speed {
     pub method: String,
     /// What computed the rollout's actions.
     pub actor: ActorKind,
+    /// What computed the convolutions in burn (training and burn's scoring).
+    pub conv: ConvKernel,
     /// Updates timed per round (the first of each run, a warm-up, is left out).
     pub updates: usize,
     /// Median over rounds of each round's median steps per second.
     pub steps_per_sec: f64,
     /// Each round's median steps per second.
     pub rounds: Vec<f64>,
-    /// Seconds per step relative to PPO alone with the same actor (1.0 for
+    /// Seconds per step relative to PPO alone with the same actor and
+    /// convolution (1.0 for
     /// `none`), from the medians of separate runs: exposed to machine noise
     /// between runs.
     pub overhead: f64,
@@ -44,21 +48,30 @@ pub fn within_overhead(steps: f64, steps_per_sec: f64, bonus_seconds: f64) -> f6
     total / (total - bonus_seconds)
 }
 
+/// What one bench variant runs with, beside its method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Setup {
+    /// What computes the rollout's actions.
+    pub actor: ActorKind,
+    /// What computes the convolutions in burn.
+    pub conv: ConvKernel,
+}
+
 /// Time `updates + 1` PPO updates of PPO alone and of every method in
-/// `methods`, with each actor of `actors`, in `rounds` rounds whose order
+/// `methods`, with each setup of `setups`, in `rounds` rounds whose order
 /// rotates (so no variant always runs first, on a cold machine, or last), on
 /// the location onset; run folders go under `scratch`.
 pub fn bench(
     cfg: &RlConfig,
     methods: &[Method],
-    actors: &[ActorKind],
+    setups: &[Setup],
     updates: usize,
     rounds: usize,
     scratch: &Path,
 ) -> Result<Vec<Speed>, TrainError> {
-    if updates == 0 || rounds == 0 || actors.is_empty() {
+    if updates == 0 || rounds == 0 || setups.is_empty() {
         return Err(TrainError::Config(
-            "bench needs at least one update, one round and one actor".into(),
+            "bench needs at least one update, one round and one setup".into(),
         ));
     }
     cfg.validate()?;
@@ -68,9 +81,9 @@ pub fn bench(
     cfg.ppo.obs_norm_steps = cfg.ppo.obs_norm_steps.min(10);
     let mut methods_first = vec![Method::None];
     methods_first.extend(methods.iter().copied().filter(|&m| m != Method::None));
-    let order: Vec<(Method, ActorKind)> = actors
+    let order: Vec<(Method, Setup)> = setups
         .iter()
-        .flat_map(|&a| methods_first.iter().map(move |&m| (m, a)))
+        .flat_map(|&s| methods_first.iter().map(move |&m| (m, s)))
         .collect();
     let steps = (cfg.ppo.envs * cfg.ppo.rollout) as f64;
     let mut per_round: Vec<Vec<f64>> = vec![Vec::new(); order.len()];
@@ -79,8 +92,9 @@ pub fn bench(
     for round in 0..rounds {
         for k in 0..order.len() {
             let i = (k + round) % order.len();
-            let (m, actor) = order[i];
-            cfg.ppo.actor = actor;
+            let (m, setup) = order[i];
+            cfg.ppo.actor = setup.actor;
+            cfg.net.conv = setup.conv;
             let spec = RunSpec {
                 method: m,
                 onset: Onset::LOCATION,
@@ -103,24 +117,25 @@ pub fn bench(
             ));
         }
     }
-    let base = |actor: ActorKind| {
+    let base = |setup: Setup| {
         order
             .iter()
-            .position(|&(m, a)| m == Method::None && a == actor)
+            .position(|&(m, s)| m == Method::None && s == setup)
             .map_or(f64::NAN, |i| median(per_round[i].clone()))
     };
     Ok(order
         .iter()
         .enumerate()
-        .map(|(i, &(m, actor))| {
+        .map(|(i, &(m, setup))| {
             let sps = median(per_round[i].clone());
             Speed {
                 method: m.key().into(),
-                actor,
+                actor: setup.actor,
+                conv: setup.conv,
                 updates,
                 steps_per_sec: sps,
                 rounds: per_round[i].clone(),
-                overhead: base(actor) / sps,
+                overhead: base(setup) / sps,
                 rollout_share: median(rollout[i].clone()),
                 overhead_within: median(within[i].clone()),
             }

@@ -14,6 +14,7 @@ use cb_core::blob::{Activation, Architecture, Heads, InputShape, Layer};
 use serde::{Deserialize, Serialize};
 use treasure_hunt::WorldConfig;
 
+use crate::conv_gemm::ConvKernel;
 use crate::error::TrainError;
 use crate::novelty::simhash::SimHashConfig;
 
@@ -147,9 +148,10 @@ pub struct BonusConfig {
     pub clip: f32,
     /// SimHash's code and features.
     pub simhash: SimHashConfig,
-    /// Train CB on `(R - mean) / std` of the extrinsic returns seen so far
-    /// instead of the raw return `R` (the authors use the raw return; with
-    /// returns of ~100 the squared error dwarfs `beta * KL`).
+    /// Train CB (and CB-noKL) on `(R - mean) / std` of the extrinsic
+    /// returns seen so far instead of the raw return `R`, as the `cb-std`
+    /// method always does (the authors use the raw return; with returns of
+    /// ~100 the squared error dwarfs `beta * KL`).
     pub normalise_target: bool,
 }
 
@@ -182,6 +184,10 @@ pub struct NetConfig {
     pub convs: Vec<u16>,
     /// Width of the dense layer.
     pub dense: u16,
+    /// What computes the convolutions in burn: `gemm` (im2col and one
+    /// matrix product, whose weight gradient is a GEMM) or `burn` (burn's
+    /// own convolution). The same function; `gemm` is the faster to train.
+    pub conv: ConvKernel,
 }
 
 impl Default for NetConfig {
@@ -191,6 +197,7 @@ impl Default for NetConfig {
         Self {
             convs: vec![8, 16],
             dense: 64,
+            conv: ConvKernel::default(),
         }
     }
 }

@@ -50,7 +50,7 @@ impl ExperimentConfig {
         rl.world.episode_steps = 500;
         Self {
             rl,
-            methods: Method::FIG5.to_vec(),
+            methods: Method::TREASURE_HUNT.to_vec(),
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0],
             max_memory_mib: default_max_memory(),
@@ -58,12 +58,13 @@ impl ExperimentConfig {
         }
     }
 
-    /// The paper's comparison at this machine's scale: six methods, both
-    /// onsets, three seeds (36 runs) with the config's run length.
+    /// The paper's comparison at this machine's scale: the paper's six
+    /// methods and CB-std, both onsets, three seeds (42 runs) with the
+    /// config's run length.
     pub fn standard(rl: RlConfig) -> Self {
         Self {
             rl,
-            methods: Method::FIG5.to_vec(),
+            methods: Method::TREASURE_HUNT.to_vec(),
             onsets: vec![Onset::MOVEMENT, Onset::LOCATION],
             seeds: vec![0, 1, 2],
             max_memory_mib: default_max_memory(),
@@ -96,10 +97,14 @@ impl ExperimentConfig {
                 "the experiment needs at least one method, onset and seed".into(),
             ));
         }
-        if let Some(m) = self.methods.iter().find(|m| !Method::FIG5.contains(m)) {
+        if let Some(m) = self
+            .methods
+            .iter()
+            .find(|m| !Method::TREASURE_HUNT.contains(m))
+        {
             return Err(TrainError::Config(format!(
                 "{m} is not a Treasure Hunt method; choose from {}",
-                Method::FIG5.map(Method::key).join(", ")
+                Method::TREASURE_HUNT.map(Method::key).join(", ")
             )));
         }
         for o in &self.onsets {

@@ -27,7 +27,7 @@ pub fn policy_net(cfg: &RlConfig, device: &Device, seed: u64) -> Result<CbNet, T
             value_outputs: Some(2),
         },
     )?;
-    CbNet::new_seeded(&arch, None, device, seed)
+    Ok(CbNet::new_seeded(&arch, None, device, seed)?.with_conv_kernel(cfg.net.conv))
 }
 
 /// Logits and values of frames `x` `[batch, 1, side, side]` (pixels in [0, 1]).

@@ -102,34 +102,37 @@ fn reference_table(world: &treasure_hunt::WorldConfig) -> Result<String, TrainEr
     Ok(md)
 }
 
-/// CB's final return against each other method's: Welch's t-test over
-/// seeds (empty without CB or with fewer than two seeds per method).
+/// Each CB variant's (CB, CB-std) final return against each other
+/// method's: Welch's t-test over seeds (empty without a CB variant or with
+/// fewer than two seeds per method).
 fn welch_table(returns: &[(Method, Vec<f32>)]) -> String {
-    let Some((_, cb)) = returns.iter().find(|(m, _)| *m == Method::Cb) else {
-        return String::new();
-    };
-    let rows: String = returns
+    let mut rows = String::new();
+    for (cb_method, cb) in returns
         .iter()
-        .filter(|(m, _)| *m != Method::Cb)
-        .filter_map(|(m, r)| {
-            crate::stats::welch(cb, r).map(|w| {
-                format!(
-                    "| {} | {:+.1} | {:.2} | {:.1} | {:.3} |\n",
+        .filter(|(m, _)| matches!(m, Method::Cb | Method::CbStd))
+    {
+        for (m, r) in returns.iter().filter(|(m, _)| m != cb_method) {
+            if let Some(w) = crate::stats::welch(cb, r) {
+                rows.push_str(&format!(
+                    "| {} | {} | {:+.1} | {:.2} | {:.1} | {:.3} |\n",
+                    cb_method.key(),
                     m.key(),
                     w.difference,
                     w.t,
                     w.df,
                     w.p
-                )
-            })
-        })
-        .collect();
+                ));
+            }
+        }
+    }
     if rows.is_empty() {
         return String::new();
     }
     format!(
-        "CB's final return against each method's (Welch's t-test over seeds, two-sided):\n\n\
-         | method | CB - method | t | df | p |\n| --- | ---: | ---: | ---: | ---: |\n{rows}\n"
+        "Each CB variant's final return against each other method's (Welch's t-test over \
+         seeds, two-sided):\n\n\
+         | CB variant | method | CB variant - method | t | df | p |\n\
+         | --- | --- | ---: | ---: | ---: | ---: |\n{rows}\n"
     )
 }
 
@@ -375,15 +378,19 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_welch_table_compares_cb_with_every_other_method() {
+    fn the_welch_table_compares_each_cb_variant_with_every_other_method() {
         let returns = vec![
             (Method::Cb, vec![10.0, 11.0, 12.0]),
+            (Method::CbStd, vec![20.0, 21.0, 23.0]),
             (Method::None, vec![1.0, 2.0, 3.0]),
             (Method::Rnd, vec![5.0]),
         ];
         let t = welch_table(&returns);
-        assert!(t.contains("| none | +9.0 |"), "{t}");
+        assert!(t.contains("| cb | none | +9.0 |"), "{t}");
+        assert!(t.contains("| cb | cb-std | -10.3 |"), "{t}");
+        assert!(t.contains("| cb-std | none | +19.3 |"), "{t}");
+        assert!(t.contains("| cb-std | cb | +10.3 |"), "{t}");
         assert!(!t.contains("| rnd |"), "one seed has no test: {t}");
-        assert!(welch_table(&returns[1..]).is_empty(), "no CB, no table");
+        assert!(welch_table(&returns[2..]).is_empty(), "no CB, no table");
     }
 }

@@ -9,6 +9,13 @@ mod commands;
 
 use clap::{Parser, Subcommand};
 
+/// mimalloc instead of the system allocator: burn allocates a fresh buffer
+/// for every tensor, and glibc's allocator returns the large ones to the
+/// system on free, so each training step page-faulted them back in (a
+/// quarter of a PPO update's time in a profile).
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use commands::{bench, data, export, inspect, novelty, novelty_demo, novelty_probe, treasure_hunt};
 
 #[derive(Parser)]

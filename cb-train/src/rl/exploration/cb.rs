@@ -1,8 +1,9 @@
 //! Curiosity-Bottleneck in the RL setting: a compressor `p(Z|x)` whose
 //! latent predicts the extrinsic return through a Gaussian `q(y|z)` (squared
 //! error), trained with `(y - q(z))^2 + beta * KL` (the authors' loss); the
-//! bonus of `x_{t+1}` is `KL[p(Z|x_{t+1}) || N(0, I)]`. With `kl = false` it
-//! is CB-noKL: trained with beta = 0, bonus = summed posterior sigma.
+//! bonus of `x_{t+1}` is `KL[p(Z|x_{t+1}) || N(0, I)]`. CB-std is the same
+//! with the return standardised by its running mean and std; CB-noKL is
+//! trained with beta = 0 and its bonus is the summed posterior sigma.
 
 use std::path::{Path, PathBuf};
 
@@ -22,10 +23,11 @@ use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;
 use crate::train::{scalar, training_device};
 
-/// CB or CB-noKL.
+/// CB, CB-std or CB-noKL.
 pub struct CbBonus {
     net: CbNet,
     optim: ModuleOptimizer,
+    method: Method,
     kl: bool,
     beta: f64,
     lr: f64,
@@ -37,36 +39,47 @@ pub struct CbBonus {
 }
 
 impl CbBonus {
-    /// A fresh compressor on the configured trunk; `kl` selects CB (true) or
-    /// CB-noKL (false).
-    pub fn new(cfg: &RlConfig, seed: u64, kl: bool) -> Result<Self, TrainError> {
+    /// A fresh compressor on the configured trunk for `method` (CB, CB-std
+    /// or CB-noKL). CB's target is standardised too when the settings'
+    /// `bonus.normalise_target` asks for it.
+    pub fn new(cfg: &RlConfig, seed: u64, method: Method) -> Result<Self, TrainError> {
+        let (kl, standardise) = match method {
+            Method::Cb => (true, cfg.bonus.normalise_target),
+            Method::CbStd => (true, true),
+            Method::CbNoKl => (false, cfg.bonus.normalise_target),
+            other => {
+                return Err(TrainError::Config(format!(
+                    "{} is not a CB bonus of Treasure Hunt",
+                    other.label()
+                )));
+            }
+        };
         let heads = Heads {
             latent: Some(cfg.bonus.latent),
             policy_actions: None,
             value_outputs: None,
         };
         let arch = cfg.net.architecture(cfg.world.image_side(), heads)?;
-        let net = CbNet::new_seeded(&arch, Some(1), &training_device(), seed ^ 0xCB)?;
+        let net = CbNet::new_seeded(&arch, Some(1), &training_device(), seed ^ 0xCB)?
+            .with_conv_kernel(cfg.net.conv);
         Ok(Self {
             net,
             optim: AdamConfig::new().init(),
+            method,
             kl,
             beta: if kl { cfg.bonus.beta } else { 0.0 },
             lr: cfg.bonus.lr,
             latent: usize::from(cfg.bonus.latent),
             clip: cfg.bonus.clip,
             rng: StdRng::seed_from_u64(seed ^ 0xCB_5EED),
-            target_stats: cfg
-                .bonus
-                .normalise_target
-                .then(cb_core::normalise::RunningMeanStd::new),
+            target_stats: standardise.then(cb_core::normalise::RunningMeanStd::new),
         })
     }
 }
 
 impl Exploration for CbBonus {
     fn method(&self) -> Method {
-        if self.kl { Method::Cb } else { Method::CbNoKl }
+        self.method
     }
 
     fn rewards(&mut self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {

@@ -56,7 +56,9 @@ impl DynamicsBonus {
             .net
             .architecture(cfg.world.image_side(), feature_heads(cfg.bonus.features))?;
         let device = training_device();
-        let phi = CbNet::new_seeded(&arch, None, &device, seed ^ 0xD1)?.valid();
+        let phi = CbNet::new_seeded(&arch, None, &device, seed ^ 0xD1)?
+            .with_conv_kernel(cfg.net.conv)
+            .valid();
         let model = crate::model::seeded(&device, seed ^ 0xD2, || {
             Ok(ForwardModel {
                 hidden: LinearConfig::new(features + ACTIONS, 64).init(&device),

@@ -28,8 +28,7 @@ pub fn build(
     seed: u64,
 ) -> Result<Box<dyn Exploration>, TrainError> {
     Ok(match method {
-        Method::Cb => Box::new(CbBonus::new(cfg, seed, true)?),
-        Method::CbNoKl => Box::new(CbBonus::new(cfg, seed, false)?),
+        Method::Cb | Method::CbStd | Method::CbNoKl => Box::new(CbBonus::new(cfg, seed, method)?),
         Method::Rnd => Box::new(RndBonus::new(cfg, seed)?),
         Method::Dynamics => Box::new(DynamicsBonus::new(cfg, seed)?),
         Method::SimHash => Box::new(SimHashBonus::new(cfg, seed)?),

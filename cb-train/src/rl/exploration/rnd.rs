@@ -28,7 +28,7 @@ impl RndBonus {
             .net
             .architecture(cfg.world.image_side(), feature_heads(cfg.bonus.features))?;
         Ok(Self {
-            pair: RndPair::new(&arch, seed)?,
+            pair: RndPair::new(&arch, seed)?.with_conv_kernel(cfg.net.conv),
             lr: cfg.bonus.lr,
             clip: cfg.bonus.clip,
         })

@@ -62,7 +62,7 @@ pub struct RunSpec {
 /// (also written to the run folder).
 pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>), TrainError> {
     cfg.validate()?;
-    if !Method::FIG5.contains(&spec.method) {
+    if !Method::TREASURE_HUNT.contains(&spec.method) {
         return Err(TrainError::Config(format!(
             "{} is not a Treasure Hunt method",
             spec.method.label()

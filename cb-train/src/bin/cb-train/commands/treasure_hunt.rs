@@ -4,6 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use cb_train::conv_gemm::ConvKernel;
+use cb_train::rl::bench::Setup;
 use cb_train::rl::config::{ActorKind, DEFAULT_MAX_MEMORY_MIB, RlConfig};
 use cb_train::rl::experiment::{self, ExperimentConfig};
 use cb_train::rl::exploration::Method;
@@ -15,7 +17,8 @@ enum Mode {
     /// One seed, 20,480 steps per run, 500-step episodes: checks the
     /// pipeline in a few minutes.
     Smoke,
-    /// Three seeds, the config's run length (36 runs).
+    /// Three seeds, the config's run length: the paper's six methods and
+    /// CB-std, both onsets (42 runs).
     Standard,
 }
 
@@ -70,9 +73,16 @@ pub struct BenchArgs {
     #[arg(long, default_value = "out/treasure-hunt-bench")]
     out: PathBuf,
     /// What computes the rollout's actions, comma-separated (cb-core, burn):
-    /// each method runs with each.
-    #[arg(long, value_delimiter = ',', default_value = "cb-core,burn")]
+    /// each method runs with each actor and convolution.
+    #[arg(long, value_delimiter = ',', default_value = "cb-core")]
     actors: Vec<String>,
+    /// What computes the convolutions in burn, comma-separated (gemm: im2col
+    /// and one matrix product; burn: burn's own convolution).
+    #[arg(long, value_delimiter = ',', value_enum, default_value = "gemm,burn")]
+    convs: Vec<ConvKernel>,
+    /// Methods timed beside PPO alone (always timed), comma-separated.
+    #[arg(long, value_delimiter = ',', value_enum)]
+    methods: Option<Vec<Method>>,
 }
 
 /// The settings file, or the defaults.
@@ -146,25 +156,31 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         .iter()
         .map(|s| s.parse::<ActorKind>())
         .collect::<Result<Vec<_>, _>>()?;
+    let setups: Vec<Setup> = actors
+        .iter()
+        .flat_map(|&actor| a.convs.iter().map(move |&conv| Setup { actor, conv }))
+        .collect();
+    let methods = a.methods.unwrap_or_else(|| Method::TREASURE_HUNT.to_vec());
     let speeds = cb_train::rl::bench::bench(
         &cfg,
-        &Method::FIG5,
-        &actors,
+        &methods,
+        &setups,
         a.updates,
         a.rounds,
         &a.out.join("runs"),
     )?;
     say!(
-        "| method | actor | steps/s (median of rounds) | rounds | vs PPO alone (across runs) | \
-         update / (update - bonus) (within runs) | rollout share |"
+        "| method | actor | conv | steps/s (median of rounds) | rounds | \
+         vs PPO alone (across runs) | update / (update - bonus) (within runs) | rollout share |"
     );
-    say!("| --- | --- | ---: | --- | ---: | ---: | ---: |");
+    say!("| --- | --- | --- | ---: | --- | ---: | ---: | ---: |");
     for s in &speeds {
         let r: Vec<String> = s.rounds.iter().map(|v| format!("{v:.0}")).collect();
         say!(
-            "| {} | {} | {:.0} | {} | {:.2}x | {:.2}x | {:.0}% |",
+            "| {} | {} | {} | {:.0} | {} | {:.2}x | {:.2}x | {:.0}% |",
             s.method,
             s.actor.key(),
+            s.conv.key(),
             s.steps_per_sec,
             r.join(", "),
             s.overhead,
