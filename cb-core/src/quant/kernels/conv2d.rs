@@ -107,7 +107,134 @@ pub(crate) fn conv2d_at(
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = level;
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    return conv2d_dsp(s, lin, input, col, out);
+    #[cfg(not(all(target_arch = "arm", feature = "dsp")))]
     conv2d(s, lin, input, col, out)
+}
+
+/// Patch bytes the DSP path expands on the stack (to int16 pairs: 2 KiB);
+/// a longer patch runs the scalar kernel.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const DSP_PATCH: usize = 1024;
+
+/// Output channels whose `bias - zp * sum(w)` the DSP path keeps at once.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const DSP_GROUP: usize = 64;
+
+/// [`conv2d`] with SXTB16 / SMLAD dot products ([`super::arm`]), for an
+/// ARMv7E-M core (the `dsp` feature).
+///
+/// As [`conv2d_avx2`]: `sum_i w[i] * (x[i] - zp) = sum_i w[i] * x[i] - zp *
+/// sum_i w[i]` modulo 2^32, with `bias - zp * sum(w)` per channel once per
+/// call. Per output position the patch is gathered, expanded once to int16
+/// pairs, and dotted with two channels' weight rows at a time; the last
+/// `k mod 4` taps are added one by one. Then the scalar requantisation.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+fn conv2d_dsp(
+    s: &Conv2dShape,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    col: &mut [i8],
+    out: &mut [i8],
+) -> Result<()> {
+    use super::arm;
+    let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
+    let k = s.patch_len().ok_or(Error::SizeOverflow)?;
+    let plane = oh.checked_mul(ow).ok_or(Error::SizeOverflow)?;
+    let input_len = s
+        .in_c
+        .checked_mul(s.in_h)
+        .and_then(|n| n.checked_mul(s.in_w))
+        .ok_or(Error::SizeOverflow)?;
+    let weights = s.out_c.checked_mul(k).ok_or(Error::SizeOverflow)?;
+    let outputs = s.out_c.checked_mul(plane).ok_or(Error::SizeOverflow)?;
+    if k == 0 || k > DSP_PATCH || plane == 0 {
+        return conv2d(s, lin, input, col, out);
+    }
+    let x = input.get(..input_len).ok_or(INPUT)?;
+    let weight = lin.weight.get(..weights).ok_or(Error::KernelLength {
+        what: "int8 conv2d weight",
+    })?;
+    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
+        what: "int8 conv2d output",
+    })?;
+    let patch = col.get_mut(..k).ok_or(PATCH)?;
+    let whole = k - k % 4;
+    let mut expanded = [0u32; DSP_PATCH / 2];
+    let xq = expanded.get_mut(..whole / 2).ok_or(PATCH)?;
+    let pad = lin.in_zp.clamp(-128, 127) as i8;
+    let mut base = [0i32; DSP_GROUP];
+    let mut c0 = 0;
+    while c0 < s.out_c {
+        let n = DSP_GROUP.min(s.out_c - c0);
+        let rows = weight
+            .get(c0 * k..(c0 + n) * k)
+            .ok_or(Error::KernelLength {
+                what: "int8 conv2d weight",
+            })?;
+        for (c, (b, row)) in base.iter_mut().zip(rows.chunks_exact(k)).enumerate() {
+            let bias = lin.bias.get(c0 + c).ok_or(Error::KernelLength {
+                what: "int8 conv2d bias",
+            })?;
+            let sum = row
+                .iter()
+                .fold(0i32, |a, &w| a.wrapping_add(i32::from(w as i8)));
+            *b = bias.wrapping_sub(lin.in_zp.wrapping_mul(sum));
+        }
+        let outs = out
+            .get_mut(c0 * plane..(c0 + n) * plane)
+            .ok_or(Error::KernelLength {
+                what: "int8 conv2d output",
+            })?;
+        for p in 0..plane {
+            gather(s, x, [p / ow, p % ow], pad, patch)?;
+            arm::expand(patch, xq);
+            let tail = patch.get(whole..).unwrap_or(&[]);
+            let tail_dot = |row: &[u8]| {
+                row.get(whole..)
+                    .unwrap_or(&[])
+                    .iter()
+                    .zip(tail)
+                    .fold(0i32, |a, (&w, &v)| {
+                        a.wrapping_add(i32::from(w as i8) * i32::from(v))
+                    })
+            };
+            let mut c = 0;
+            let mut pairs = rows.chunks_exact(2 * k);
+            for two in pairs.by_ref() {
+                let (r0, r1) = two.split_at(k);
+                let (d0, d1) = arm::dot_pair(r0, r1, xq);
+                for (j, (d, row)) in [(d0, r0), (d1, r1)].into_iter().enumerate() {
+                    let acc = base
+                        .get(c + j)
+                        .copied()
+                        .unwrap_or(0)
+                        .wrapping_add(d)
+                        .wrapping_add(tail_dot(row));
+                    *outs
+                        .get_mut((c + j) * plane + p)
+                        .ok_or(Error::KernelLength {
+                            what: "int8 conv2d output",
+                        })? = requant(acc, lin, c0 + c + j)?;
+                }
+                c += 2;
+            }
+            if let Some(row) = pairs.remainder().get(..k) {
+                let acc = base
+                    .get(c)
+                    .copied()
+                    .unwrap_or(0)
+                    .wrapping_add(arm::dot(row, xq))
+                    .wrapping_add(tail_dot(row));
+                *outs.get_mut(c * plane + p).ok_or(Error::KernelLength {
+                    what: "int8 conv2d output",
+                })? = requant(acc, lin, c0 + c)?;
+            }
+        }
+        c0 += n;
+    }
+    Ok(())
 }
 
 /// Output channels the AVX2 path computes together; wider layers gather each
@@ -121,11 +248,11 @@ const GROUP: usize = 64;
 #[cfg(target_arch = "x86_64")]
 const POSITIONS: usize = 16;
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
 const PATCH: Error = Error::KernelLength {
     what: "int8 conv2d patch buffer",
 };
-#[cfg(target_arch = "x86_64")]
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
 const INPUT: Error = Error::KernelLength {
     what: "int8 conv2d input",
 };
@@ -272,7 +399,7 @@ fn conv2d_avx2(
 /// [`conv2d`] gathers: a tap outside the input reads `pad`. A patch whose
 /// kernel rows all lie inside the input rows is copied a row at a time
 /// ([`gather_inside`]); others tap by tap.
-#[cfg(target_arch = "x86_64")]
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
 fn gather(s: &Conv2dShape, x: &[i8], [oy, ox]: [usize; 2], pad: i8, col: &mut [i8]) -> Result<()> {
     let [kh, kw] = s.kernel;
     let (y0, x0) = (oy * s.stride[0], ox * s.stride[1]);
@@ -338,7 +465,7 @@ fn gather(s: &Conv2dShape, x: &[i8], [oy, ox]: [usize; 2], pad: i8, col: &mut [i
 }
 
 /// Where an inside patch starts and how its rows are spaced.
-#[cfg(target_arch = "x86_64")]
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
 #[derive(Clone, Copy)]
 struct Inside {
     /// Index of the patch's top-left tap in the first channel.
@@ -351,7 +478,7 @@ struct Inside {
 
 /// [`gather`] for a patch inside the input with `KW`-wide kernel rows: one
 /// fixed-size copy per row.
-#[cfg(target_arch = "x86_64")]
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
 fn gather_inside<const KW: usize>(g: Inside, x: &[i8], col: &mut [i8]) -> Result<()> {
     let mut rows = col.as_chunks_mut::<KW>().0.iter_mut();
     for c in 0..g.in_c {

@@ -65,7 +65,87 @@ pub(crate) fn dense_at(
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = level;
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    if (-128..=127).contains(&lin.in_zp) {
+        return dense_dsp(lin, input, outputs, out);
+    }
     dense(lin, input, outputs, out)
+}
+
+/// Input pairs the DSP path packs on the stack (2 KiB); a longer input runs
+/// the scalar kernel.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const DSP_PAIRS: usize = 512;
+
+/// [`dense`] with SMLAD sums of four outputs over two inputs at a time
+/// ([`super::arm::dense_quad`]), for an ARMv7E-M core (the `dsp` feature)
+/// and an int8 input zero point (so `x - zp` fits an int16 half). The inputs
+/// minus the zero point are packed in pairs once per call; an odd last
+/// input and the last `outputs mod 4` outputs are added one by one. Then
+/// the scalar requantisation.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+fn dense_dsp(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
+    use super::arm;
+    let n_in = input.len();
+    let needed = n_in.checked_mul(outputs).ok_or(Error::SizeOverflow)?;
+    let w = lin.weight.get(..needed).ok_or(Error::KernelLength {
+        what: "int8 dense weight",
+    })?;
+    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
+        what: "int8 dense output",
+    })?;
+    if n_in / 2 > DSP_PAIRS || outputs == 0 {
+        return dense(lin, input, outputs, out);
+    }
+    let zp = lin.in_zp;
+    let mut packed = [0u32; DSP_PAIRS];
+    let (two, odd) = input.as_chunks::<2>();
+    let xp = packed.get_mut(..two.len()).ok_or(Error::SizeOverflow)?;
+    for (p, x) in xp.iter_mut().zip(two) {
+        *p = arm::pair(i32::from(x[0]) - zp, i32::from(x[1]) - zp);
+    }
+    let xp = &*xp;
+    // the rows of the odd last input, if any
+    let last = odd.first().map(|&x| {
+        (
+            i32::from(x) - zp,
+            w.get((n_in - 1) * outputs..).unwrap_or(&[]),
+        )
+    });
+    let quads = outputs / 4;
+    for q in 0..quads {
+        let o = 4 * q;
+        let sums = arm::dense_quad(xp, w, outputs, o);
+        for (j, sum) in sums.into_iter().enumerate() {
+            let mut acc = lin
+                .bias
+                .get(o + j)
+                .ok_or(Error::KernelLength {
+                    what: "int8 dense bias",
+                })?
+                .wrapping_add(sum);
+            if let Some((xv, row)) = last {
+                let wv = row.get(o + j).map_or(0, |&w| i32::from(w as i8));
+                acc = acc.wrapping_add(xv * wv);
+            }
+            *out.get_mut(o + j).ok_or(Error::KernelLength {
+                what: "int8 dense output",
+            })? = requant(acc, lin, o + j)?;
+        }
+    }
+    for o in 4 * quads..outputs {
+        let mut acc = lin.bias.get(o).ok_or(Error::KernelLength {
+            what: "int8 dense bias",
+        })?;
+        for (i, &x) in input.iter().enumerate() {
+            let wv = w.get(i * outputs + o).map_or(0, |&w| i32::from(w as i8));
+            acc = acc.wrapping_add((i32::from(x) - zp) * wv);
+        }
+        *out.get_mut(o).ok_or(Error::KernelLength {
+            what: "int8 dense output",
+        })? = requant(acc, lin, o)?;
+    }
+    Ok(())
 }
 
 /// [`dense`] with AVX2 sums ([`super::x86::dense_block`]: 64, 32 or 16

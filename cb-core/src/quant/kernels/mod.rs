@@ -17,6 +17,8 @@
 //! checks this on random layers).
 
 mod activation;
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+mod arm;
 mod conv2d;
 mod dense;
 #[cfg(test)]
