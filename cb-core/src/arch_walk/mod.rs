@@ -331,7 +331,8 @@ mod tests {
         // 9 taps x 36 positions x 4 channels, 144 x 10, 10 x (3 + 3 + 2).
         assert_eq!(s.macs, 1296 + 1440 + 80);
         assert_eq!(s.max_patch, 9);
-        assert_eq!(s.max_packed, 36usize.div_ceil(16) * 9 * 16);
+        let nr = crate::kernels::gemm::NR;
+        assert_eq!(s.max_packed, 36usize.div_ceil(nr) * 9 * nr);
         assert_eq!(
             conv_out_len(&match w.layers[0] {
                 LayerShape::Conv(c) => c,

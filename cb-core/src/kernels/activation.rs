@@ -6,7 +6,12 @@ use crate::blob::Activation;
 pub fn apply(act: Activation, xs: &mut [f32]) {
     match act {
         Activation::Identity => {}
-        Activation::Relu => xs.iter_mut().for_each(|x| *x = x.max(0.0)),
+        // A compare and select rather than `f32::max`, which the Cortex-M4
+        // (no VMAXNM) runs as a call to `fmaxf` per element; NaN maps to 0
+        // as with `max`.
+        Activation::Relu => xs
+            .iter_mut()
+            .for_each(|x| *x = if *x > 0.0 { *x } else { 0.0 }),
         Activation::LeakyRelu { slope } => xs
             .iter_mut()
             .for_each(|x| *x = if *x >= 0.0 { *x } else { *x * slope }),

@@ -57,13 +57,29 @@ pub fn forward_at(
         for (a, b) in acc.iter_mut().zip(b) {
             *a = f32::from_le_bytes(*b);
         }
-        for (&xi, row) in x.iter().zip(rows.clone()) {
-            if xi == 0.0 {
-                continue;
+        if dst.len() == BLOCK {
+            // A whole block: fixed-size rows, so the accumulators stay in
+            // registers across the inputs.
+            for (&xi, row) in x.iter().zip(rows.clone()) {
+                if xi == 0.0 {
+                    continue;
+                }
+                let Some(ws) = row.get(c0..).and_then(|r| r.first_chunk::<BLOCK>()) else {
+                    continue;
+                };
+                for (a, w) in acc.iter_mut().zip(ws) {
+                    *a += xi * f32::from_le_bytes(*w);
+                }
             }
-            let Some(ws) = row.get(c0..) else { continue };
-            for (a, w) in acc.iter_mut().zip(ws) {
-                *a += xi * f32::from_le_bytes(*w);
+        } else {
+            for (&xi, row) in x.iter().zip(rows.clone()) {
+                if xi == 0.0 {
+                    continue;
+                }
+                let Some(ws) = row.get(c0..) else { continue };
+                for (a, w) in acc.iter_mut().zip(ws) {
+                    *a += xi * f32::from_le_bytes(*w);
+                }
             }
         }
         for (o, a) in dst.iter_mut().zip(&acc) {
@@ -73,8 +89,12 @@ pub fn forward_at(
     Ok(())
 }
 
-/// Outputs accumulated together in registers.
-pub const BLOCK: usize = 32;
+/// Outputs accumulated together in registers: 32 (four AVX2 registers),
+/// and 8 on 32-bit ARM, whose 32 single-precision registers cannot hold 32
+/// accumulators and their operands (QEMU counts on the Cortex-M4 firmware,
+/// policy network: 8 per block 4.39 instructions per MAC, 4 4.73, 16 4.69,
+/// 32 5.08). Each output sums in the same order either way.
+pub const BLOCK: usize = if cfg!(target_arch = "arm") { 8 } else { 32 };
 
 #[cfg(test)]
 mod tests {
