@@ -1,5 +1,5 @@
 //! PNG figures (plotters, bitmap backend): line charts with one series per
-//! curve and labelled heat maps. Text uses DejaVu Sans, compiled in, so a
+//! curve, labelled heat maps, and grids of images with heat maps over them. Text uses DejaVu Sans, compiled in, so a
 //! figure looks the same on every machine and needs no system fonts.
 
 use std::path::Path;
@@ -274,6 +274,111 @@ fn format_value(v: f64) -> String {
     }
 }
 
+/// One row of [`overlay_grid`]: a label and, per column, a greyscale image
+/// (`side * side` values in [0, 1], row-major) with an optional heat map
+/// over it (same size, any scale: each map is shown from its own minimum
+/// to its own maximum).
+pub struct OverlayRow {
+    /// Row label, drawn left of the row.
+    pub label: String,
+    /// Per column: the image and its heat map.
+    pub cells: Vec<(Vec<f32>, Option<Vec<f32>>)>,
+}
+
+/// Pixels per image pixel in [`overlay_grid`].
+const OVERLAY_SCALE: u32 = 5;
+
+/// A grid of images, one row per [`OverlayRow`], each heat map blended over
+/// its image from dimmed grey (its minimum) to red and yellow (its
+/// maximum), written
+/// to `path` as a PNG (through a temporary file, so a stopped run leaves
+/// the old figure or the new one).
+pub fn overlay_grid(
+    path: &Path,
+    title: &str,
+    side: usize,
+    rows: &[OverlayRow],
+) -> Result<(), TrainError> {
+    fonts();
+    let cols = rows.iter().map(|r| r.cells.len()).max().unwrap_or(0);
+    let len = side * side;
+    if rows.is_empty() || cols == 0 || side == 0 {
+        return Err(err(path, "no images"));
+    }
+    let bad = |v: &Vec<f32>| v.len() != len;
+    if rows
+        .iter()
+        .flat_map(|r| &r.cells)
+        .any(|(img, heat)| bad(img) || heat.as_ref().is_some_and(bad))
+    {
+        return Err(err(path, format!("an image is not {side} x {side}")));
+    }
+    let cell = side as u32 * OVERLAY_SCALE;
+    let (label_w, head_h, gap) = (190u32, 44u32, 6u32);
+    let width = label_w + cols as u32 * (cell + gap) + gap;
+    let height = head_h + rows.len() as u32 * (cell + gap) + gap;
+    let tmp = path.with_extension("tmp.png");
+    {
+        let root = BitMapBackend::new(&tmp, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| err(path, e))?;
+        root.draw(&Text::new(
+            title.to_string(),
+            (gap as i32, 12),
+            ("sans-serif", 20).into_font(),
+        ))
+        .map_err(|e| err(path, e))?;
+        for (r, row) in rows.iter().enumerate() {
+            let y0 = (head_h + r as u32 * (cell + gap)) as i32;
+            root.draw(&Text::new(
+                row.label.clone(),
+                (gap as i32, y0 + cell as i32 / 2 - 8),
+                ("sans-serif", 16).into_font(),
+            ))
+            .map_err(|e| err(path, e))?;
+            for (c, (img, heat)) in row.cells.iter().enumerate() {
+                let x0 = (label_w + c as u32 * (cell + gap)) as i32;
+                let (low, peak) = heat.as_ref().map_or((0.0, 0.0), |h| {
+                    h.iter()
+                        .copied()
+                        .filter(|v| v.is_finite())
+                        .fold((f32::MAX, f32::MIN), |(a, b), v| (a.min(v), b.max(v)))
+                });
+                let span = peak - low;
+                for (i, &v) in img.iter().enumerate() {
+                    let g = 255.0
+                        * if v.is_finite() {
+                            v.clamp(0.0, 1.0)
+                        } else {
+                            0.0
+                        };
+                    let t = match heat {
+                        Some(h) if span > 0.0 => ((h[i] - low) / span).clamp(0.0, 1.0),
+                        _ => 0.0,
+                    };
+                    let g = if heat.is_some() { 0.6 * g } else { g };
+                    let color = RGBColor(
+                        (g + (255.0 - g) * t) as u8,
+                        (g * (1.0 - t) + 220.0 * t * t) as u8,
+                        (g * (1.0 - t)) as u8,
+                    );
+                    let (px, py) = ((i % side) as i32, (i / side) as i32);
+                    let s = OVERLAY_SCALE as i32;
+                    root.draw(&Rectangle::new(
+                        [
+                            (x0 + px * s, y0 + py * s),
+                            (x0 + px * s + s, y0 + py * s + s),
+                        ],
+                        color.filled(),
+                    ))
+                    .map_err(|e| err(path, e))?;
+                }
+            }
+        }
+        root.present().map_err(|e| err(path, e))?;
+    }
+    std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -308,7 +413,37 @@ mod tests {
             }],
         )
         .unwrap();
-        for p in [line, heat] {
+        let grid = dir.path().join("grid.png");
+        let img = vec![0.5f32; 9];
+        overlay_grid(
+            &grid,
+            "test",
+            3,
+            &[
+                OverlayRow {
+                    label: "frames".into(),
+                    cells: vec![(img.clone(), None), (img.clone(), None)],
+                },
+                OverlayRow {
+                    label: "maps".into(),
+                    cells: vec![
+                        (img.clone(), Some(vec![1.0; 9])),
+                        (img.clone(), Some(vec![0.0; 9])),
+                    ],
+                },
+            ],
+        )
+        .unwrap();
+        assert!(
+            !dir.path().join("grid.tmp.png").exists(),
+            "the temporary file is renamed"
+        );
+        let ragged = OverlayRow {
+            label: "x".into(),
+            cells: vec![(vec![0.0; 4], None)],
+        };
+        assert!(overlay_grid(&dir.path().join("bad.png"), "t", 3, &[ragged]).is_err());
+        for p in [line, heat, grid] {
             let bytes = std::fs::read(&p).unwrap();
             assert_eq!(&bytes[1..4], b"PNG");
         }

@@ -321,6 +321,9 @@ fn the_experiment_resumes_and_refuses_other_settings() {
     assert!(dir.path().join("report.md").exists());
     assert!(dir.path().join("results.csv").exists());
     assert!(dir.path().join("curves-movement.png").exists());
+    let fig6 = std::fs::read(dir.path().join("gradcam-movement.png")).unwrap();
+    assert_eq!(&fig6[1..4], b"PNG", "the Fig. 6 panels");
+    assert!(first.table.contains("](gradcam-movement.png)"));
     let listed = experiment::report_only(&exp, dir.path()).unwrap();
     assert_eq!((listed.run_now, listed.summaries.len()), (0, 4));
     assert!(experiment::report_only(&exp, &dir.path().join("nothing")).is_err());
@@ -352,6 +355,10 @@ fn the_experiment_resumes_and_refuses_other_settings() {
             .contains("Grad-CAM skipped, a checkpoint did not load"),
         "{}",
         damaged.table
+    );
+    assert!(
+        damaged.table.contains("](gradcam-movement.png)"),
+        "the other runs' panels are still drawn"
     );
     let mut static_only = exp.clone();
     static_only.methods = vec![Method::CbSigma];

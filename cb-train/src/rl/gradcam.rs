@@ -257,6 +257,67 @@ pub fn load_policy(dir: &Path) -> Result<CbNet, TrainError> {
     Ok(net)
 }
 
+/// Frames the Fig. 6 figure shows (the first of the measured set).
+pub const SHOWN: usize = 4;
+
+/// One policy's row of the Fig. 6 figure.
+pub struct FigureRow {
+    /// Row label (method, and early or late).
+    pub label: String,
+    /// The policy's checkpoint folder.
+    pub checkpoint: std::path::PathBuf,
+}
+
+/// The paper's Fig. 6 as a PNG at `path`: the first [`SHOWN`] frames of
+/// `frames`, then one row per policy of `rows` with its Grad-CAM map over
+/// each frame. A row whose checkpoint folder does not exist is left out;
+/// one that does not load is left out and named in the returned list (so
+/// the others are still drawn). Writes nothing when no row is left.
+/// Returns whether it wrote the figure, and the rows that failed.
+pub fn write_figure(
+    path: &Path,
+    title: &str,
+    frames: &DistractedFrames,
+    rows: &[FigureRow],
+) -> Result<(bool, Vec<String>), TrainError> {
+    use crate::plot::{OverlayRow, overlay_grid};
+    let len = frames.side * frames.side;
+    let shown = SHOWN.min(frames.len());
+    let images: Vec<Vec<f32>> = frames
+        .frames
+        .chunks_exact(len.max(1))
+        .take(shown)
+        .map(<[f32]>::to_vec)
+        .collect();
+    let sub = frames.frames.get(..shown * len).unwrap_or(&[]);
+    let mut grid = vec![OverlayRow {
+        label: "frames".into(),
+        cells: images.iter().map(|f| (f.clone(), None)).collect(),
+    }];
+    let mut failures = Vec::new();
+    for row in rows {
+        if !row.checkpoint.join("meta.json").is_file() {
+            continue;
+        }
+        match load_policy(&row.checkpoint).and_then(|net| grad_cam(&net, sub, frames.side)) {
+            Ok(cams) => grid.push(OverlayRow {
+                label: row.label.clone(),
+                cells: images
+                    .iter()
+                    .cloned()
+                    .zip(cams.into_iter().map(Some))
+                    .collect(),
+            }),
+            Err(e) => failures.push(format!("{}: {e}", row.checkpoint.display())),
+        }
+    }
+    let written = grid.len() > 1;
+    if written {
+        overlay_grid(path, title, frames.side, &grid)?;
+    }
+    Ok((written, failures))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -348,6 +348,39 @@ pub fn write_all(
             md.push_str(&cam_rows);
             md.push('\n');
         }
+        if let Some(&seed) = exp.seeds.first() {
+            let mut rows = Vec::new();
+            for &method in &exp.methods {
+                let dir = run_dir(out, onset, method, seed);
+                if matches!(method, Method::Cb | Method::CbStd) {
+                    rows.push(gradcam::FigureRow {
+                        label: format!("{} early", method.label()),
+                        checkpoint: dir.join(crate::rl::ppo::EARLY_CHECKPOINT),
+                    });
+                }
+                rows.push(gradcam::FigureRow {
+                    label: format!("{} late", method.label()),
+                    checkpoint: dir.join("checkpoint"),
+                });
+            }
+            let png = format!("gradcam-{}.png", onset.name());
+            let path = out.join(&png);
+            let (written, failed) = gradcam::write_figure(
+                &path,
+                &format!("Grad-CAM, {} onset, seed {seed}", onset.name()),
+                &cam_frames,
+                &rows,
+            )?;
+            cam_failures.extend(failed);
+            if written {
+                md.push_str(&format!(
+                    "The paper's Fig. 6 for seed {seed}: the first distracted frames, then each \
+                     policy's Grad-CAM over them, from grey (the map's minimum) to yellow (its \
+                     maximum).\n\n![Grad-CAM, {} onset]({png})\n\n",
+                    onset.name()
+                ));
+            }
+        }
         for f in &cam_failures {
             md.push_str(&format!(
                 "Grad-CAM skipped, a checkpoint did not load: {f}\n\n"
