@@ -318,7 +318,7 @@ pub fn overlay_grid(
     let width = label_w + cols as u32 * (cell + gap) + gap;
     let height = head_h + rows.len() as u32 * (cell + gap) + gap;
     let tmp = path.with_extension("tmp.png");
-    {
+    let draw = || -> Result<(), TrainError> {
         let root = BitMapBackend::new(&tmp, (width, height)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(path, e))?;
         root.draw(&Text::new(
@@ -374,7 +374,11 @@ pub fn overlay_grid(
                 }
             }
         }
-        root.present().map_err(|e| err(path, e))?;
+        root.present().map_err(|e| err(path, e))
+    };
+    if let Err(e) = draw() {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
     }
     std::fs::rename(&tmp, path).map_err(|e| TrainError::io(path, e))
 }

@@ -561,6 +561,10 @@ fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
     assert!((speeds[0].overhead_within - 1.0).abs() < 0.05);
     assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &setups, 0, 1, dir.path()).is_err());
     assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &[], 1, 1, dir.path()).is_err());
+    assert!(
+        cb_train::rl::bench::bench(&tiny(), &[Method::CbSigma], &setups, 1, 1, dir.path()).is_err(),
+        "a static reading is refused before anything is timed"
+    );
 }
 
 #[test]
@@ -574,6 +578,33 @@ fn settings_saved_before_a_key_existed_still_match_the_defaults() {
         .remove("normalise_target");
     let old: RlConfig = serde_json::from_value(v).unwrap();
     assert_eq!(old, RlConfig::default());
+}
+
+#[test]
+fn a_folder_from_before_the_conv_setting_resumes_only_with_burns_convolution() {
+    let dir = tempfile::tempdir().unwrap();
+    let exp = ExperimentConfig {
+        rl: tiny(),
+        methods: vec![Method::None],
+        onsets: vec![Onset::MOVEMENT],
+        seeds: vec![0],
+        max_memory_mib: 8192,
+        format: experiment::FORMAT,
+    };
+    // an experiment.json as written before `net.conv` existed
+    let mut v = serde_json::to_value(&exp).unwrap();
+    v["rl"]["net"].as_object_mut().unwrap().remove("conv");
+    std::fs::write(dir.path().join("experiment.json"), v.to_string()).unwrap();
+    let refused = experiment::run(&exp, dir.path(), 1, false);
+    assert!(refused.is_err(), "gemm runs would mix with burn-conv ones");
+    let mut burn = exp.clone();
+    burn.rl.net.conv = cb_train::conv_gemm::ConvKernel::Burn;
+    std::fs::write(dir.path().join("experiment.json"), v.to_string()).unwrap();
+    assert!(experiment::run(&burn, dir.path(), 1, false).is_ok());
+    let mut both = exp.clone();
+    both.methods = vec![Method::Cb, Method::CbStd];
+    both.rl.bonus.normalise_target = true;
+    assert!(both.validate().is_err(), "cb would be cb-std");
 }
 
 #[test]

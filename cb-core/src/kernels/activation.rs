@@ -8,7 +8,8 @@ pub fn apply(act: Activation, xs: &mut [f32]) {
         Activation::Identity => {}
         // A compare and select rather than `f32::max`, which the Cortex-M4
         // (no VMAXNM) runs as a call to `fmaxf` per element; NaN maps to 0
-        // as with `max`.
+        // as with `max`, and -0.0 to +0.0 (`max` kept -0.0; the next layer
+        // adds the same products either way, as dense skips both zeros).
         Activation::Relu => xs
             .iter_mut()
             .for_each(|x| *x = if *x > 0.0 { *x } else { 0.0 }),

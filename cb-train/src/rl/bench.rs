@@ -74,6 +74,12 @@ pub fn bench(
             "bench needs at least one update, one round and one setup".into(),
         ));
     }
+    if let Some(m) = methods.iter().find(|m| !Method::TREASURE_HUNT.contains(m)) {
+        return Err(TrainError::Config(format!(
+            "{m} is not a Treasure Hunt method; choose from {}",
+            Method::TREASURE_HUNT.map(Method::key).join(", ")
+        )));
+    }
     cfg.validate()?;
     cfg.check_memory(crate::rl::config::DEFAULT_MAX_MEMORY_MIB, 1)?;
     let mut cfg = cfg.clone();

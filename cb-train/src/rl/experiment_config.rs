@@ -107,6 +107,14 @@ impl ExperimentConfig {
                 Method::TREASURE_HUNT.map(Method::key).join(", ")
             )));
         }
+        if self.rl.bonus.normalise_target
+            && self.methods.contains(&Method::Cb)
+            && self.methods.contains(&Method::CbStd)
+        {
+            return Err(TrainError::Config(
+                "with bonus.normalise_target = true, cb is cb-std: list one of them".into(),
+            ));
+        }
         for o in &self.onsets {
             let mut w = self.rl.world;
             w.onset = *o;

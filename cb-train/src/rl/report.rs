@@ -352,6 +352,14 @@ pub fn write_all(
             let mut rows = Vec::new();
             for &method in &exp.methods {
                 let dir = run_dir(out, onset, method, seed);
+                // finished runs only, and not those whose checkpoints
+                // already failed above
+                let failed = dir.display().to_string();
+                if !summaries.contains_key(&run_name(onset, method, seed))
+                    || cam_failures.iter().any(|f| f.starts_with(&failed))
+                {
+                    continue;
+                }
                 if matches!(method, Method::Cb | Method::CbStd) {
                     rows.push(gradcam::FigureRow {
                         label: format!("{} early", method.label()),

@@ -160,7 +160,9 @@ pub(super) fn dense_quad(xp: &[u32], w: &[u8], outputs: usize, o: usize) -> [i32
         return a;
     };
     for (&p, rows) in xp.iter().zip(w.chunks_exact(stride)) {
-        let (r0, r1) = rows.split_at(outputs);
+        let Some((r0, r1)) = rows.split_at_checked(outputs) else {
+            return a;
+        };
         let (Some(u), Some(v)) = (
             r0.get(o..).and_then(|r| r.first_chunk::<4>()),
             r1.get(o..).and_then(|r| r.first_chunk::<4>()),

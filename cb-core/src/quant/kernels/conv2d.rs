@@ -1,9 +1,10 @@
 //! int8 2-D convolution (cross-correlation, as burn's `Conv2d`), one output
 //! position at a time: gather the patch, then one dot product per channel.
 //!
-//! [`conv2d`] is the scalar kernel (the one the Cortex-M firmware runs, and
-//! the oracle of the others); [`conv2d_at`] runs the AVX2 dot products of
-//! [`super::x86`] instead where the level asks for them and the CPU has them.
+//! [`conv2d`] is the scalar kernel (the oracle of the others); [`conv2d_at`]
+//! runs the AVX2 dot products of [`super::x86`] instead where the level asks
+//! for them and the CPU has them, and with the `dsp` feature on ARM the
+//! SXTB16 / SMLAD ones of [`super::arm`] (what the Cortex-M4 firmware runs).
 //! Both give the same int32 accumulators, so the same int8 outputs.
 
 use super::requant::requant;
@@ -203,7 +204,9 @@ fn conv2d_dsp(
             let mut c = 0;
             let mut pairs = rows.chunks_exact(2 * k);
             for two in pairs.by_ref() {
-                let (r0, r1) = two.split_at(k);
+                let Some((r0, r1)) = two.split_at_checked(k) else {
+                    return Err(PATCH);
+                };
                 let (d0, d1) = arm::dot_pair(r0, r1, xq);
                 for (j, (d, row)) in [(d0, r0), (d1, r1)].into_iter().enumerate() {
                     let acc = base

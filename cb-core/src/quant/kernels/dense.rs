@@ -1,9 +1,10 @@
 //! int8 fully connected layer (and head) with burn's `[in, out]` weight
 //! layout.
 //!
-//! [`dense`] is the scalar kernel (the firmware's, and the oracle);
-//! [`dense_at`] runs the AVX2 loop of [`super::x86`] where the level asks for
-//! it and the CPU has it, with the same int32 accumulators.
+//! [`dense`] is the scalar kernel (the oracle); [`dense_at`] runs the AVX2
+//! loop of [`super::x86`] where the level asks for it and the CPU has it, and
+//! with the `dsp` feature on ARM the SMLAD loop of [`super::arm`] (the
+//! firmware's), with the same int32 accumulators.
 
 use super::requant::requant;
 use crate::error::{Error, Result};

@@ -8,9 +8,11 @@
 //! [`crate::simd::Level`] this machine runs.
 //!
 //! The conv and dense kernels have a scalar version (`conv2d`, `dense`: the
-//! one the Cortex-M firmware runs, and the oracle of the others) and AVX2
-//! multiply-accumulate loops (`x86.rs`) that `conv2d_at` and `dense_at` pick
-//! at run time through [`crate::simd`], exactly as the f32 kernels do. The
+//! oracle of the others), AVX2 multiply-accumulate loops (`x86.rs`) that
+//! `conv2d_at` and `dense_at` pick at run time through [`crate::simd`],
+//! exactly as the f32 kernels do, and, with the `dsp` feature on an ARM
+//! target, SXTB16 / SMLAD loops (`arm.rs`, what the Cortex-M4 firmware
+//! runs) that `conv2d_at` and `dense_at` use at every level. The
 //! SIMD loops compute the same int32 accumulators (integer sums modulo 2^32,
 //! whatever their order) and hand them to the same scalar requantisation,
 //! so every level gives the same int8 outputs, bit for bit (`levels.rs`
