@@ -140,26 +140,18 @@ fn conv2d_dsp(
     out: &mut [i8],
 ) -> Result<()> {
     use super::arm;
-    let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
-    let k = s.patch_len().ok_or(Error::SizeOverflow)?;
-    let plane = oh.checked_mul(ow).ok_or(Error::SizeOverflow)?;
-    let input_len = s
-        .in_c
-        .checked_mul(s.in_h)
-        .and_then(|n| n.checked_mul(s.in_w))
-        .ok_or(Error::SizeOverflow)?;
-    let weights = s.out_c.checked_mul(k).ok_or(Error::SizeOverflow)?;
-    let outputs = s.out_c.checked_mul(plane).ok_or(Error::SizeOverflow)?;
+    let Checked {
+        ow,
+        k,
+        plane,
+        x,
+        weight,
+        outputs,
+    } = checked(s, lin, input)?;
     if k == 0 || k > DSP_PATCH || plane == 0 {
         return conv2d(s, lin, input, col, out);
     }
-    let x = input.get(..input_len).ok_or(INPUT)?;
-    let weight = lin.weight.get(..weights).ok_or(Error::KernelLength {
-        what: "int8 conv2d weight",
-    })?;
-    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
-        what: "int8 conv2d output",
-    })?;
+    let out = out.get_mut(..outputs).ok_or(OUTPUT)?;
     let patch = col.get_mut(..k).ok_or(PATCH)?;
     let whole = k - k % 4;
     let mut expanded = [0u32; DSP_PATCH / 2];
@@ -174,20 +166,13 @@ fn conv2d_dsp(
             .ok_or(Error::KernelLength {
                 what: "int8 conv2d weight",
             })?;
-        for (c, (b, row)) in base.iter_mut().zip(rows.chunks_exact(k)).enumerate() {
-            let bias = lin.bias.get(c0 + c).ok_or(Error::KernelLength {
-                what: "int8 conv2d bias",
-            })?;
-            let sum = row
+        for (b, row) in base.iter_mut().zip(rows.chunks_exact(k)) {
+            *b = row
                 .iter()
                 .fold(0i32, |a, &w| a.wrapping_add(i32::from(w as i8)));
-            *b = bias.wrapping_sub(lin.in_zp.wrapping_mul(sum));
         }
-        let outs = out
-            .get_mut(c0 * plane..(c0 + n) * plane)
-            .ok_or(Error::KernelLength {
-                what: "int8 conv2d output",
-            })?;
+        fold_bias(lin, c0, base.get_mut(..n).ok_or(Error::SizeOverflow)?)?;
+        let outs = out.get_mut(c0 * plane..(c0 + n) * plane).ok_or(OUTPUT)?;
         for p in 0..plane {
             gather(s, x, [p / ow, p % ow], pad, patch)?;
             arm::expand(patch, xq);
@@ -215,11 +200,8 @@ fn conv2d_dsp(
                         .unwrap_or(0)
                         .wrapping_add(d)
                         .wrapping_add(tail_dot(row));
-                    *outs
-                        .get_mut((c + j) * plane + p)
-                        .ok_or(Error::KernelLength {
-                            what: "int8 conv2d output",
-                        })? = requant(acc, lin, c0 + c + j)?;
+                    *outs.get_mut((c + j) * plane + p).ok_or(OUTPUT)? =
+                        requant(acc, lin, c0 + c + j)?;
                 }
                 c += 2;
             }
@@ -230,9 +212,7 @@ fn conv2d_dsp(
                     .unwrap_or(0)
                     .wrapping_add(arm::dot(row, xq))
                     .wrapping_add(tail_dot(row));
-                *outs.get_mut(c * plane + p).ok_or(Error::KernelLength {
-                    what: "int8 conv2d output",
-                })? = requant(acc, lin, c0 + c)?;
+                *outs.get_mut(c * plane + p).ok_or(OUTPUT)? = requant(acc, lin, c0 + c)?;
             }
         }
         c0 += n;
@@ -259,6 +239,66 @@ const PATCH: Error = Error::KernelLength {
 const INPUT: Error = Error::KernelLength {
     what: "int8 conv2d input",
 };
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+const OUTPUT: Error = Error::KernelLength {
+    what: "int8 conv2d output",
+};
+
+/// The sizes and slices a SIMD convolution checks before its loops.
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+struct Checked<'a> {
+    /// Output width.
+    ow: usize,
+    /// Patch length `in_c * kh * kw`.
+    k: usize,
+    /// Output positions `oh * ow`.
+    plane: usize,
+    /// The input, exactly `in_c * in_h * in_w` values.
+    x: &'a [i8],
+    /// The weights, exactly `out_c * k` bytes.
+    weight: &'a [u8],
+    /// Output values `out_c * plane`.
+    outputs: usize,
+}
+
+/// [`Checked`] for `s`, or the error the kernel returns.
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+fn checked<'a>(s: &Conv2dShape, lin: &QLinear<'a>, input: &'a [i8]) -> Result<Checked<'a>> {
+    let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
+    let k = s.patch_len().ok_or(Error::SizeOverflow)?;
+    let plane = oh.checked_mul(ow).ok_or(Error::SizeOverflow)?;
+    let input_len = s
+        .in_c
+        .checked_mul(s.in_h)
+        .and_then(|n| n.checked_mul(s.in_w))
+        .ok_or(Error::SizeOverflow)?;
+    let weights = s.out_c.checked_mul(k).ok_or(Error::SizeOverflow)?;
+    let outputs = s.out_c.checked_mul(plane).ok_or(Error::SizeOverflow)?;
+    Ok(Checked {
+        ow,
+        k,
+        plane,
+        x: input.get(..input_len).ok_or(INPUT)?,
+        weight: lin.weight.get(..weights).ok_or(Error::KernelLength {
+            what: "int8 conv2d weight",
+        })?,
+        outputs,
+    })
+}
+
+/// Channel `c0 + c`'s weight sum in `sums[c]` to `bias - zp * sum`
+/// (wrapping): the part of `sum_i w[i] * (x[i] - zp)` that does not depend
+/// on the input, once per call.
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+fn fold_bias(lin: &QLinear<'_>, c0: usize, sums: &mut [i32]) -> Result<()> {
+    for (c, b) in sums.iter_mut().enumerate() {
+        let bias = lin.bias.get(c0 + c).ok_or(Error::KernelLength {
+            what: "int8 conv2d bias",
+        })?;
+        *b = bias.wrapping_sub(lin.in_zp.wrapping_mul(*b));
+    }
+    Ok(())
+}
 
 /// [`conv2d`] with AVX2 dot products; only for a CPU with AVX2.
 ///
@@ -279,27 +319,19 @@ fn conv2d_avx2(
 ) -> Result<()> {
     use super::requant::{clamp_int8, rescale};
     use super::x86;
-    let [oh, ow] = s.out_hw().ok_or(Error::SizeOverflow)?;
-    let k = s.patch_len().ok_or(Error::SizeOverflow)?;
-    let plane = oh.checked_mul(ow).ok_or(Error::SizeOverflow)?;
-    let input_len = s
-        .in_c
-        .checked_mul(s.in_h)
-        .and_then(|n| n.checked_mul(s.in_w))
-        .ok_or(Error::SizeOverflow)?;
-    let weights = s.out_c.checked_mul(k).ok_or(Error::SizeOverflow)?;
-    let outputs = s.out_c.checked_mul(plane).ok_or(Error::SizeOverflow)?;
+    let Checked {
+        ow,
+        k,
+        plane,
+        x,
+        weight,
+        outputs,
+    } = checked(s, lin, input)?;
     if col.len() < k {
         return Err(PATCH);
     }
-    let x = input.get(..input_len).ok_or(INPUT)?;
-    let weight = lin.weight.get(..weights).ok_or(Error::KernelLength {
-        what: "int8 conv2d weight",
-    })?;
     if out.len() < outputs {
-        return Err(Error::KernelLength {
-            what: "int8 conv2d output",
-        });
+        return Err(OUTPUT);
     }
     if k == 0 || plane == 0 {
         return conv2d(s, lin, input, col, out);
@@ -329,20 +361,11 @@ fn conv2d_avx2(
         if unsafe { x86::row_sums(rows, k, base) } {
             return conv2d(s, lin, input, col, out);
         }
-        for (c, b) in base.iter_mut().enumerate() {
-            let bias = lin.bias.get(c0 + c).ok_or(Error::KernelLength {
-                what: "int8 conv2d bias",
-            })?;
-            *b = bias.wrapping_sub(lin.in_zp.wrapping_mul(*b));
-        }
+        fold_bias(lin, c0, base)?;
         for (c, r) in rq.iter_mut().enumerate() {
             *r = super::requant::params(lin, c0 + c)?;
         }
-        let outs = out
-            .get_mut(c0 * plane..(c0 + n) * plane)
-            .ok_or(Error::KernelLength {
-                what: "int8 conv2d output",
-            })?;
+        let outs = out.get_mut(c0 * plane..(c0 + n) * plane).ok_or(OUTPUT)?;
         let patch = col.get_mut(..k).ok_or(PATCH)?;
         let mut p0 = 0;
         while p0 < plane {
@@ -370,9 +393,7 @@ fn conv2d_avx2(
                 .zip(outs.chunks_exact_mut(plane))
                 .enumerate()
             {
-                let dst = dst.get_mut(p0..p0 + m).ok_or(Error::KernelLength {
-                    what: "int8 conv2d output",
-                })?;
+                let dst = dst.get_mut(p0..p0 + m).ok_or(OUTPUT)?;
                 let mut v = [0i32; POSITIONS];
                 let accs = acc.iter().skip(c).step_by(GROUP);
                 if r.shift <= 0 && r.multiplier != i32::MIN {

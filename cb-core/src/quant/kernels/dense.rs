@@ -18,7 +18,19 @@ const BLOCK: usize = 16;
 /// `j < outputs`, [`BLOCK`] outputs at a time with wrapping int32
 /// accumulators, as TFLM.
 pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-    let mut o0 = 0;
+    dense_from(0, lin, input, outputs, out)
+}
+
+/// [`dense`] for outputs `first..outputs` only (the SIMD kernels' leftover
+/// outputs).
+fn dense_from(
+    first: usize,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    outputs: usize,
+    out: &mut [i8],
+) -> Result<()> {
+    let mut o0 = first;
     while o0 < outputs {
         let n = BLOCK.min(outputs - o0);
         let mut acc = [0i32; BLOCK];
@@ -134,19 +146,7 @@ fn dense_dsp(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) ->
             })? = requant(acc, lin, o + j)?;
         }
     }
-    for o in 4 * quads..outputs {
-        let mut acc = lin.bias.get(o).ok_or(Error::KernelLength {
-            what: "int8 dense bias",
-        })?;
-        for (i, &x) in input.iter().enumerate() {
-            let wv = w.get(i * outputs + o).map_or(0, |&w| i32::from(w as i8));
-            acc = acc.wrapping_add((i32::from(x) - zp) * wv);
-        }
-        *out.get_mut(o).ok_or(Error::KernelLength {
-            what: "int8 dense output",
-        })? = requant(acc, lin, o)?;
-    }
-    Ok(())
+    dense_from(4 * quads, lin, input, outputs, out)
 }
 
 /// [`dense`] with AVX2 sums ([`super::x86::dense_block`]: 64, 32 or 16
