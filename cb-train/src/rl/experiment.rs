@@ -51,16 +51,15 @@ pub fn run(
     let _lock = crate::out_lock::OutLock::folder(out)?;
     let config_path = out.join("experiment.json");
     if let Ok(text) = std::fs::read_to_string(&config_path) {
-        let mut old: ExperimentConfig =
-            serde_json::from_str(&text).map_err(|e| TrainError::Data {
-                path: config_path.clone(),
-                reason: e.to_string(),
-            })?;
+        let bad = |e: serde_json::Error| TrainError::Data {
+            path: config_path.clone(),
+            reason: e.to_string(),
+        };
+        let stored: serde_json::Value = serde_json::from_str(&text).map_err(bad)?;
         // Settings written before `net.conv` existed were trained with
         // burn's own convolution: they resume only with `net.conv = "burn"`.
-        let had_conv = serde_json::from_str::<serde_json::Value>(&text)
-            .ok()
-            .is_some_and(|v| v["rl"]["net"].get("conv").is_some());
+        let had_conv = stored["rl"]["net"].get("conv").is_some();
+        let mut old: ExperimentConfig = serde_json::from_value(stored).map_err(bad)?;
         if !had_conv {
             old.rl.net.conv = crate::conv_gemm::ConvKernel::Burn;
         }

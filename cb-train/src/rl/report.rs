@@ -193,6 +193,8 @@ pub fn write_all(
         let mut cam_area = Vec::new();
         let mut returns: Vec<(Method, Vec<f32>)> = Vec::new();
         let mut cam_failures: Vec<String> = Vec::new();
+        // runs whose checkpoints did not load (left out of the Fig. 6 panels)
+        let mut cam_failed = std::collections::HashSet::new();
         for &method in &exp.methods {
             let (mut cam_early, mut cam_late) = (Vec::new(), Vec::new());
             let mut ret = Vec::new();
@@ -213,6 +215,7 @@ pub fn write_all(
                 let [early, late] = gradcam::run_summaries(&dir, &cam_frames).map(|r| {
                     r.unwrap_or_else(|e| {
                         cam_failures.push(format!("{}: {e}", dir.display()));
+                        cam_failed.insert(run_name(onset, method, seed));
                         None
                     })
                 });
@@ -354,10 +357,8 @@ pub fn write_all(
                 let dir = run_dir(out, onset, method, seed);
                 // finished runs only, and not those whose checkpoints
                 // already failed above
-                let failed = dir.display().to_string();
-                if !summaries.contains_key(&run_name(onset, method, seed))
-                    || cam_failures.iter().any(|f| f.starts_with(&failed))
-                {
+                let name = run_name(onset, method, seed);
+                if !summaries.contains_key(&name) || cam_failed.contains(&name) {
                     continue;
                 }
                 if matches!(method, Method::Cb | Method::CbStd) {
