@@ -33,8 +33,79 @@ pub fn ln_1p(x: f32) -> f32 {
     libm::log1pf(x)
 }
 
-/// Round half away from zero (for quantisation; `f32::round` needs std).
-#[inline]
-pub fn round(x: f32) -> f32 {
-    libm::roundf(x)
+/// `round(v).clamp(-128.0, 127.0) as i8` (`round` half away from zero, as
+/// `roundf`; `f32::round` needs std),
+/// bit for bit, from a truncating conversion and the exact remainder
+/// instead of `roundf`'s bit manipulation: about half the instructions per
+/// pixel of an int8 model's input on the Cortex-M4.
+///
+/// `t = trunc(v)` clamped to `-512..=511` is exact for `|v| < 512`, where
+/// `v - t` is exact too (both are floats of the same binade or smaller) and
+/// `|v - t| >= 0.5` is the tie-away rounding step; beyond, `t` already
+/// clamps to the int8 end. NaN converts to 0 and fails both comparisons,
+/// as `NaN as i8` is 0.
+#[inline(always)]
+pub fn round_to_i8(v: f32) -> i8 {
+    let t = (v as i32).clamp(-512, 511);
+    let frac = v - t as f32;
+    let r = t + i32::from(frac >= 0.5) - i32::from(frac <= -0.5);
+    r.clamp(-128, 127) as i8
+}
+
+#[cfg(test)]
+mod tests {
+    extern crate std;
+    use super::*;
+
+    #[test]
+    fn round_to_i8_is_round_then_clamp() {
+        let reference = |v: f32| libm::roundf(v).clamp(-128.0, 127.0) as i8;
+        let mut cases = std::vec![
+            0.0f32,
+            -0.0,
+            0.5,
+            -0.5,
+            1.5,
+            -1.5,
+            2.5,
+            -2.5,
+            0.499_999_97,
+            -0.499_999_97,
+            126.5,
+            127.49,
+            127.5,
+            -127.5,
+            -128.5,
+            -128.49,
+            511.9,
+            512.0,
+            -512.5,
+            1e9,
+            -1e9,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            f32::MIN_POSITIVE,
+            8_388_607.5,
+            16_777_216.0,
+        ];
+        // Every float in [-200, 200] on a fine grid, and the neighbours of
+        // every half-integer there.
+        for i in -400_000..=400_000 {
+            cases.push(i as f32 * 5e-4);
+        }
+        for h in -401..=401 {
+            let v = h as f32 * 0.5;
+            cases.extend([
+                v,
+                f32::from_bits(v.to_bits() + 1),
+                f32::from_bits(v.to_bits().wrapping_sub(1)),
+            ]);
+        }
+        for v in cases {
+            assert_eq!(round_to_i8(v), reference(v), "{v:e}");
+        }
+    }
 }

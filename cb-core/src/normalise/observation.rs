@@ -91,7 +91,7 @@ impl<'a> ObservationNormaliser<'a> {
             .zip(self.std.iter())
         {
             let n = ((x - m) / s).clamp(-clip, clip);
-            *o = crate::math::round(n * inv + zp).clamp(-128.0, 127.0) as i8;
+            *o = crate::math::round_to_i8(n * inv + zp);
         }
     }
 

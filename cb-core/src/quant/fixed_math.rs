@@ -18,6 +18,15 @@
 //! The result is a Q16.16 number of nats. Against the f32 Eq. (7) on the same
 //! dequantised inputs the error is at most about 1e-4 nats per dimension
 //! (dominated by the Q16 input rounding), tested in `quant::tests`.
+//!
+//! A term is `(m(mu) + s(a)) / 2` with `m(mu) = mu^2` and `s(a) = sigma^2 - 2
+//! ln sigma - 1`. The sigma pre-activation is one of 256 int8 values, so
+//! [`FixedKl`] evaluates `s` (the series above, with their 64-bit divisions)
+//! for all of them once, at load, and a bonus costs a squaring, a table
+//! read and an add per dimension: on the Cortex-M4 the series took about
+//! 200,000 instructions per frame, more than the compressor's
+//! multiply-accumulates. [`kl_bonus`] is the same sum without the table (the
+//! tests' oracle): the two agree bit for bit.
 
 use crate::blob::{QParams, Requant};
 use crate::error::{Error, Result};
@@ -122,10 +131,16 @@ fn ln1p_over(y: i64) -> i64 {
     }
 }
 
-/// One dimension's KL term in Q30 from `mu` and the sigma pre-activation
-/// `a`, both Q16.16.
-fn kl_term_q30(mu: i32, a: i32) -> i64 {
-    let mu = i64::from(mu) << (Q - 16);
+/// `mu^2` in Q30 from `mu` in Q16.16: `((mu << 14)^2) >> 30`, which is
+/// `mu^2 >> 2` exactly (no 128-bit product needed).
+fn mu_part(mu: i32) -> i64 {
+    let mu = i64::from(mu);
+    (mu * mu) >> 2
+}
+
+/// `sigma^2 - 2 ln sigma - 1` in Q30, `sigma = softplus(a)`, from the sigma
+/// pre-activation `a` in Q16.16.
+fn sigma_part(a: i32) -> i64 {
     let a = i64::from(a) << (Q - 16);
     let (sigma_sq, ln_sigma) = if a <= 0 {
         let y = exp_neg(-a);
@@ -136,23 +151,76 @@ fn kl_term_q30(mu: i32, a: i32) -> i64 {
         let sigma = a + ln(ONE + exp_neg(a));
         (mul(sigma, sigma), ln(sigma))
     };
-    (mul(mu, mu) + sigma_sq - 2 * ln_sigma - ONE) / 2
+    sigma_sq - 2 * ln_sigma - ONE
 }
 
-/// Eq. (7) in fixed point from int8 `mu` and sigma pre-activations.
-pub fn kl_bonus(mu: &[i8], mu_q: ToQ16, pre: &[i8], pre_q: ToQ16) -> Result<Q16> {
+/// One dimension's KL term in Q30 from `mu` and the sigma pre-activation
+/// `a`, both Q16.16.
+fn kl_term_q30(mu: i32, a: i32) -> i64 {
+    (mu_part(mu) + sigma_part(a)) / 2
+}
+
+/// Q30 nats to Q16.16, rounding to nearest.
+fn to_q16(total: i64) -> Q16 {
+    Q16((total + (1 << 13)) >> 14)
+}
+
+/// `mu` and `pre` as pairs, or the length error.
+fn pairs<'p>(mu: &'p [i8], pre: &'p [i8]) -> Result<impl Iterator<Item = (&'p i8, &'p i8)>> {
     if mu.len() != pre.len() {
         return Err(Error::LengthMismatch {
             expected: mu.len(),
             found: pre.len(),
         });
     }
+    Ok(mu.iter().zip(pre))
+}
+
+/// Eq. (7) in fixed point from int8 `mu` and sigma pre-activations,
+/// evaluating every term's series ([`FixedKl::bonus`] gives the same bits
+/// from a table).
+pub fn kl_bonus(mu: &[i8], mu_q: ToQ16, pre: &[i8], pre_q: ToQ16) -> Result<Q16> {
     let mut total = 0i64;
-    for (&m, &a) in mu.iter().zip(pre) {
+    for (&m, &a) in pairs(mu, pre)? {
         total = total.saturating_add(kl_term_q30(mu_q.apply(m), pre_q.apply(a)));
     }
-    // Q30 -> Q16 rounding to nearest.
-    Ok(Q16((total + (1 << 13)) >> 14))
+    Ok(to_q16(total))
+}
+
+/// The fixed-point bonus of one compressor, with the sigma part of every
+/// term tabulated over the 256 int8 sigma pre-activations (2 KiB, built
+/// once, at load).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FixedKl {
+    mu_q: ToQ16,
+    /// `sigma_part` of pre-activation `q` at index `q as u8`.
+    sigma: [i64; 256],
+}
+
+impl FixedKl {
+    /// The table for the heads' quantisations.
+    pub fn new(mu: QParams, sigma: QParams) -> Result<Self> {
+        let pre_q = ToQ16::new(sigma)?;
+        let mut table = [0i64; 256];
+        for (i, t) in table.iter_mut().enumerate() {
+            *t = sigma_part(pre_q.apply(i as u8 as i8));
+        }
+        Ok(Self {
+            mu_q: ToQ16::new(mu)?,
+            sigma: table,
+        })
+    }
+
+    /// Eq. (7) from int8 `mu` and sigma pre-activations: [`kl_bonus`], bit
+    /// for bit.
+    pub fn bonus(&self, mu: &[i8], pre: &[i8]) -> Result<Q16> {
+        let mut total = 0i64;
+        for (&m, &a) in pairs(mu, pre)? {
+            let s = self.sigma.get(usize::from(a as u8)).copied().unwrap_or(0);
+            total = total.saturating_add((mu_part(self.mu_q.apply(m)) + s) / 2);
+        }
+        Ok(to_q16(total))
+    }
 }
 
 #[cfg(test)]
@@ -181,6 +249,55 @@ mod tests {
             let got = f(ln1p_over(y));
             let want = f(y).ln_1p() / f(y);
             assert!((got - want).abs() < 2e-8, "g({}) = {got}, not {want}", f(y));
+        }
+    }
+
+    #[test]
+    fn the_table_gives_the_series_bits_for_every_int8_pair() {
+        let mu_all: [i8; 256] = core::array::from_fn(|i| i as u8 as i8);
+        for (mu_scale, mu_zp, pre_scale, pre_zp) in [
+            (0.05f32, 0, 0.1f32, -10),
+            (0.31, 17, 0.02, 90),
+            (1e-3, -128, 0.35, 127),
+            (0.5, 3, 0.25, 0),
+        ] {
+            let mu = QParams {
+                scale: mu_scale,
+                zero_point: mu_zp,
+            };
+            let pre = QParams {
+                scale: pre_scale,
+                zero_point: pre_zp,
+            };
+            let table = FixedKl::new(mu, pre).unwrap();
+            let (mq, pq) = (ToQ16::new(mu).unwrap(), ToQ16::new(pre).unwrap());
+            for a in 0..=255u8 {
+                let pre_all = [a as i8; 256];
+                assert_eq!(
+                    table.bonus(&mu_all, &pre_all).unwrap(),
+                    kl_bonus(&mu_all, mq, &pre_all, pq).unwrap(),
+                    "scales {mu_scale} / {pre_scale}, pre {a}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn mu_part_is_the_q30_square() {
+        for mu in [
+            0i32,
+            1,
+            -1,
+            3,
+            65_536,
+            -65_536,
+            1 << 20,
+            -(1 << 24),
+            i32::MAX,
+            i32::MIN,
+        ] {
+            let q30 = i64::from(mu) << (Q - 16);
+            assert_eq!(mu_part(mu), mul(q30, q30), "mu {mu}");
         }
     }
 

@@ -38,7 +38,7 @@ use crate::normalise::ObservationNormaliser;
 use crate::observation::Observation;
 use crate::scratch::{Layout, Regions, first, first_mut};
 use crate::simd::Level;
-use fixed_math::{Q16, ToQ16};
+use fixed_math::{FixedKl, Q16};
 use plan::{QHead, QPlan, QStep};
 
 /// One int8 output tensor with its quantisation.
@@ -76,7 +76,7 @@ pub struct QuantModel<'a> {
     architecture: Architecture,
     preprocess: Preprocess,
     plan: QPlan<'a>,
-    to_q16: Option<(ToQ16, ToQ16)>,
+    fixed_kl: Option<FixedKl>,
 }
 
 impl<'a> QuantModel<'a> {
@@ -91,15 +91,15 @@ impl<'a> QuantModel<'a> {
     /// Validate an already decoded blob (see [`QuantModel::from_bytes`]).
     pub fn from_blob(blob: Blob<'a>) -> Result<Self> {
         let plan = plan::plan(&blob)?;
-        let to_q16 = match (plan.mu, plan.sigma) {
-            (Some(mu), Some(sigma)) => Some((ToQ16::new(mu.out)?, ToQ16::new(sigma.out)?)),
+        let fixed_kl = match (plan.mu, plan.sigma) {
+            (Some(mu), Some(sigma)) => Some(FixedKl::new(mu.out, sigma.out)?),
             _ => None,
         };
         Ok(Self {
             architecture: blob.architecture,
             preprocess: blob.preprocess,
             plan,
-            to_q16,
+            fixed_kl,
         })
     }
 
@@ -306,7 +306,7 @@ impl<'a> QuantModel<'a> {
 
     fn fixed_from(&self, out: QuantOutputs<'_>) -> Result<Q16> {
         let (mu, pre) = out.mu.zip(out.sigma_pre).ok_or(Error::NoCompressorHead)?;
-        let (mq, pq) = self.to_q16.ok_or(Error::NoCompressorHead)?;
-        fixed_math::kl_bonus(mu.q, mq, pre.q, pq)
+        let kl = self.fixed_kl.as_ref().ok_or(Error::NoCompressorHead)?;
+        kl.bonus(mu.q, pre.q)
     }
 }

@@ -15,13 +15,14 @@
 //! sticky Q flag on overflow), which is what the scalar kernels' wrapping
 //! accumulators hold whatever the order of the terms.
 //!
-//! - convolution ([`dot_pair`], [`expand`]): the patch is expanded once per
-//!   output position to int16 pairs in `SXTB16`'s lane order (`[x0, x2]`,
-//!   `[x1, x3]` per four bytes), so each weight word needs only its own two
-//!   `SXTB16`s; two output channels share each patch load.
+//! - convolution ([`dot_pair`], [`expand`]): the patch minus the input
+//!   zero point is expanded once per output position to int16 pairs in
+//!   `SXTB16`'s lane order (`[x0, x2]`, `[x1, x3]` per four bytes), so each
+//!   weight word needs only its own two `SXTB16`s; two output channels share
+//!   each patch load.
 //! - dense ([`dense_quad`]): weights are `[in, out]`, so the two inputs of a
-//!   pair sit a row apart; `PKHBT` / `PKHTB` pair them per output after
-//!   `SXTB16`.
+//!   pair sit a row apart; after `SXTB16` each weight half meets its input
+//!   half in one `SMLAxy`.
 
 use core::arch::asm;
 
@@ -62,27 +63,15 @@ fn smlad(a: u32, b: u32, acc: i32) -> i32 {
     r
 }
 
-/// `[lo(a), lo(b)]`.
+/// `[lo(a) - lo(b), hi(a) - hi(b)]`, int16 halves, wrapping.
 #[inline(always)]
-fn pack_low(a: u32, b: u32) -> u32 {
+fn ssub16(a: u32, b: u32) -> u32 {
     let r: u32;
-    // SAFETY: as in `sxtb16`.
+    // SAFETY: as in `sxtb16`; SSUB16 sets the GE flags, which nothing here
+    // reads.
     unsafe {
-        asm!("pkhbt {r}, {a}, {b}, lsl #16", r = lateout(reg) r, a = in(reg) a,
-             b = in(reg) b, options(pure, nomem, nostack, preserves_flags));
-    }
-    r
-}
-
-/// `[hi(a), hi(b)]`.
-#[inline(always)]
-fn pack_high(a: u32, b: u32) -> u32 {
-    let r: u32;
-    // SAFETY: as in `sxtb16`. PKHTB puts `b`'s top half on top and the top
-    // half of `a` (shifted down) below.
-    unsafe {
-        asm!("pkhtb {r}, {b}, {a}, asr #16", r = lateout(reg) r, a = in(reg) a,
-             b = in(reg) b, options(pure, nomem, nostack, preserves_flags));
+        asm!("ssub16 {r}, {a}, {b}", r = lateout(reg) r, a = in(reg) a,
+             b = in(reg) b, options(pure, nomem, nostack));
     }
     r
 }
@@ -106,14 +95,16 @@ pub(super) fn pair(a: i32, b: i32) -> u32 {
     (a as u32 & 0xffff) | ((b as u32) << 16)
 }
 
-/// The first `4 * out.len() / 2` bytes of `x` as int16 pairs in SXTB16's
-/// lane order: `out[2j] = [x[4j], x[4j+2]]`, `out[2j+1] = [x[4j+1],
-/// x[4j+3]]`.
+/// The first `4 * out.len() / 2` bytes of `x` minus the zero point `zp`
+/// (an int8, so every difference is in -255..=255) as int16 pairs in
+/// SXTB16's lane order: `out[2j] = [x[4j], x[4j+2]] - zp`, `out[2j+1] =
+/// [x[4j+1], x[4j+3]] - zp`.
 #[inline]
-pub(super) fn expand(x: &[i8], out: &mut [u32]) {
+pub(super) fn expand(x: &[i8], zp: i32, out: &mut [u32]) {
+    let z = pair(zp, zp);
     for (w, o) in x.as_chunks::<4>().0.iter().zip(out.as_chunks_mut::<2>().0) {
         let v = word_i8(w);
-        *o = [sxtb16(v), sxtb16_ror8(v)];
+        *o = [ssub16(sxtb16(v), z), ssub16(sxtb16_ror8(v), z)];
     }
 }
 
@@ -152,31 +143,72 @@ pub(super) fn dot(w: &[u8], xq: &[u32]) -> i32 {
 /// `(2j, 2j+1)` of `xp` (`[x[2j] - zp, x[2j+1] - zp]` as int16 halves):
 /// `w` is the weight `[in, out]` with rows `outputs` bytes long, of which
 /// the first `2 * xp.len()` rows are read. Returns the four wrapping sums
-/// (zero where a row is too short, which the caller's lengths rule out).
+/// (zero where the weights are too short, which the caller's lengths rule
+/// out).
+///
+/// One pass of the loop reads the four weights of row `2j` and of row
+/// `2j+1` as two words, splits each into its even and odd bytes
+/// (`SXTB16`), and multiplies each half by its input with `SMLAxy` (one 16 x
+/// 16 product, half-selected, wrapping 32-bit accumulate): 18 instructions
+/// per 8 multiply-accumulates, in registers. The compiler's schedule of the
+/// same arithmetic spilled and took 25.
 #[inline(never)]
 pub(super) fn dense_quad(xp: &[u32], w: &[u8], outputs: usize, o: usize) -> [i32; 4] {
-    let mut a = [0i32; 4];
-    let (Some(stride), true) = (outputs.checked_mul(2), o + 4 <= outputs) else {
-        return a;
+    let n = xp.len();
+    // The last word read starts at (2n - 1) * outputs + o.
+    let last = n
+        .checked_mul(2)
+        .and_then(|r| r.checked_sub(1))
+        .and_then(|r| r.checked_mul(outputs))
+        .and_then(|r| r.checked_add(o))
+        .and_then(|r| r.checked_add(4));
+    let (Some(end), true) = (last, o + 4 <= outputs) else {
+        return [0; 4];
     };
-    for (&p, rows) in xp.iter().zip(w.chunks_exact(stride)) {
-        let Some((r0, r1)) = rows.split_at_checked(outputs) else {
-            return a;
-        };
-        let (Some(u), Some(v)) = (
-            r0.get(o..).and_then(|r| r.first_chunk::<4>()),
-            r1.get(o..).and_then(|r| r.first_chunk::<4>()),
-        ) else {
-            return a;
-        };
-        // u = w[2j][o..o+4], v = w[2j+1][o..o+4]
-        let (u, v) = (word(u), word(v));
-        let (ue, ve) = (sxtb16(u), sxtb16(v)); // outputs o and o+2
-        let (uo, vo) = (sxtb16_ror8(u), sxtb16_ror8(v)); // outputs o+1 and o+3
-        a[0] = smlad(pack_low(ue, ve), p, a[0]);
-        a[2] = smlad(pack_high(ue, ve), p, a[2]);
-        a[1] = smlad(pack_low(uo, vo), p, a[1]);
-        a[3] = smlad(pack_high(uo, vo), p, a[3]);
+    if end > w.len() || u32::try_from(outputs).is_err() {
+        return [0; 4];
     }
-    a
+    let (mut a0, mut a1, mut a2, mut a3) = (0i32, 0i32, 0i32, 0i32);
+    // SAFETY: the loop runs `n >= 1` times; pass `j` reads `xp[j]` and the
+    // words at `w[2j * outputs + o..][..4]` and `w[(2j + 1) * outputs +
+    // o..][..4]`, all inside the slices by the check above (unaligned word
+    // loads are allowed on ARMv7-M). Only registers are written; the flags
+    // are clobbered by `subs`.
+    unsafe {
+        asm!(
+            "2:",
+            "ldr {p}, [{xp}], #4",
+            "ldr {u}, [{w}]",
+            "ldr {v}, [{w}, {s}]",
+            "add {w}, {w}, {s}, lsl #1",
+            "sxtb16 {t}, {u}",
+            "sxtb16 {u}, {u}, ror #8",
+            "smlabb {a0}, {t}, {p}, {a0}",
+            "smlatb {a2}, {t}, {p}, {a2}",
+            "smlabb {a1}, {u}, {p}, {a1}",
+            "smlatb {a3}, {u}, {p}, {a3}",
+            "sxtb16 {t}, {v}",
+            "sxtb16 {v}, {v}, ror #8",
+            "smlabt {a0}, {t}, {p}, {a0}",
+            "smlatt {a2}, {t}, {p}, {a2}",
+            "smlabt {a1}, {v}, {p}, {a1}",
+            "smlatt {a3}, {v}, {p}, {a3}",
+            "subs {n}, {n}, #1",
+            "bne 2b",
+            xp = inout(reg) xp.as_ptr() => _,
+            w = inout(reg) w.as_ptr().add(o) => _,
+            s = in(reg) outputs,
+            n = inout(reg) n => _,
+            a0 = inout(reg) a0,
+            a1 = inout(reg) a1,
+            a2 = inout(reg) a2,
+            a3 = inout(reg) a3,
+            p = out(reg) _,
+            u = out(reg) _,
+            v = out(reg) _,
+            t = out(reg) _,
+            options(pure, readonly, nostack),
+        );
+    }
+    [a0, a1, a2, a3]
 }

@@ -119,18 +119,25 @@ pub(crate) fn conv2d_at(
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 const DSP_PATCH: usize = 1024;
 
-/// Output channels whose `bias - zp * sum(w)` the DSP path keeps at once.
+/// Output channels whose output stages the DSP path prepares at once (even).
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
-const DSP_GROUP: usize = 64;
+const DSP_GROUP: usize = 16;
+
+/// Output positions whose sums the DSP path keeps (with [`DSP_GROUP`]: 1 KiB
+/// of stack) before requantising them a channel at a time.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const DSP_POSITIONS: usize = 16;
 
 /// [`conv2d`] with SXTB16 / SMLAD dot products ([`super::arm`]), for an
-/// ARMv7E-M core (the `dsp` feature).
+/// ARMv7E-M core (the `dsp` feature) and an int8 input zero point.
 ///
-/// As [`conv2d_avx2`]: `sum_i w[i] * (x[i] - zp) = sum_i w[i] * x[i] - zp *
-/// sum_i w[i]` modulo 2^32, with `bias - zp * sum(w)` per channel once per
-/// call. Per output position the patch is gathered, expanded once to int16
-/// pairs, and dotted with two channels' weight rows at a time; the last
-/// `k mod 4` taps are added one by one. Then the scalar requantisation.
+/// Per output position the patch is gathered and expanded once to int16
+/// pairs of `x - zp` (so padding taps, which hold `zp`, are zeros), and
+/// dotted with two channels' weight rows at a time; the last `k mod 4` taps
+/// are added one by one. The sums of up to [`DSP_POSITIONS`] positions are
+/// then requantised a channel at a time, with each channel's output stage
+/// prepared once per call ([`Prepared`](super::requant::Prepared): the
+/// scalar requantisation's bits).
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 fn conv2d_dsp(
     s: &Conv2dShape,
@@ -140,6 +147,7 @@ fn conv2d_dsp(
     out: &mut [i8],
 ) -> Result<()> {
     use super::arm;
+    use super::requant::Prepared;
     let Checked {
         ow,
         k,
@@ -148,7 +156,8 @@ fn conv2d_dsp(
         weight,
         outputs,
     } = checked(s, lin, input)?;
-    if k == 0 || k > DSP_PATCH || plane == 0 {
+    let zp = lin.in_zp;
+    if k == 0 || k > DSP_PATCH || plane == 0 || !(-128..=127).contains(&zp) {
         return conv2d(s, lin, input, col, out);
     }
     let out = out.get_mut(..outputs).ok_or(OUTPUT)?;
@@ -156,69 +165,81 @@ fn conv2d_dsp(
     let whole = k - k % 4;
     let mut expanded = [0u32; DSP_PATCH / 2];
     let xq = expanded.get_mut(..whole / 2).ok_or(PATCH)?;
-    let pad = lin.in_zp.clamp(-128, 127) as i8;
-    let mut base = [0i32; DSP_GROUP];
+    let pad = zp as i8;
+    let bound = super::requant::sum_bound(k);
+    let mut stages = [Prepared::ZERO; DSP_GROUP];
+    let mut biases = [0i32; DSP_GROUP];
+    // sums[c * DSP_POSITIONS + j]: channel `c0 + c`, position `p0 + j`.
+    let mut sums = [0i32; DSP_GROUP * DSP_POSITIONS];
     let mut c0 = 0;
     while c0 < s.out_c {
         let n = DSP_GROUP.min(s.out_c - c0);
-        let rows = weight
-            .get(c0 * k..(c0 + n) * k)
-            .ok_or(Error::KernelLength {
-                what: "int8 conv2d weight",
-            })?;
-        for (b, row) in base.iter_mut().zip(rows.chunks_exact(k)) {
-            *b = row
-                .iter()
-                .fold(0i32, |a, &w| a.wrapping_add(i32::from(w as i8)));
+        let rows = weight.get(c0 * k..(c0 + n) * k).ok_or(WEIGHT)?;
+        for (j, (st, b)) in stages.iter_mut().zip(biases.iter_mut()).take(n).enumerate() {
+            *st = Prepared::new(lin, c0 + j, bound)?;
+            *b = lin.bias.get(c0 + j).ok_or(BIAS)?;
         }
-        fold_bias(lin, c0, base.get_mut(..n).ok_or(Error::SizeOverflow)?)?;
+        let (stages, biases) = (stages.get(..n).ok_or(BIAS)?, biases.get(..n).ok_or(BIAS)?);
         let outs = out.get_mut(c0 * plane..(c0 + n) * plane).ok_or(OUTPUT)?;
-        for p in 0..plane {
-            gather(s, x, [p / ow, p % ow], pad, patch)?;
-            arm::expand(patch, xq);
-            let tail = patch.get(whole..).unwrap_or(&[]);
-            let tail_dot = |row: &[u8]| {
-                row.get(whole..)
-                    .unwrap_or(&[])
-                    .iter()
-                    .zip(tail)
-                    .fold(0i32, |a, (&w, &v)| {
-                        a.wrapping_add(i32::from(w as i8) * i32::from(v))
-                    })
-            };
-            let mut c = 0;
-            let mut pairs = rows.chunks_exact(2 * k);
-            for two in pairs.by_ref() {
-                let Some((r0, r1)) = two.split_at_checked(k) else {
-                    return Err(PATCH);
+        let mut p0 = 0;
+        while p0 < plane {
+            let m = DSP_POSITIONS.min(plane - p0);
+            for j in 0..m {
+                let p = p0 + j;
+                gather(s, x, [p / ow, p % ow], pad, patch)?;
+                arm::expand(patch, zp, xq);
+                let tail = patch.get(whole..).unwrap_or(&[]);
+                let tail_dot = |row: &[u8]| {
+                    row.get(whole..)
+                        .unwrap_or(&[])
+                        .iter()
+                        .zip(tail)
+                        .fold(0i32, |a, (&w, &v)| {
+                            a.wrapping_add(i32::from(w as i8) * (i32::from(v) - zp))
+                        })
                 };
-                let (d0, d1) = arm::dot_pair(r0, r1, xq);
-                for (j, (d, row)) in [(d0, r0), (d1, r1)].into_iter().enumerate() {
-                    let acc = base
-                        .get(c + j)
-                        .copied()
-                        .unwrap_or(0)
-                        .wrapping_add(d)
-                        .wrapping_add(tail_dot(row));
-                    *outs.get_mut((c + j) * plane + p).ok_or(OUTPUT)? =
-                        requant(acc, lin, c0 + c + j)?;
+                let mut pairs = rows.chunks_exact(2 * k);
+                let mut accs = sums.chunks_exact_mut(2 * DSP_POSITIONS);
+                for (two, a) in pairs.by_ref().zip(accs.by_ref()) {
+                    let (r0, r1) = two.split_at(k);
+                    let (d0, d1) = arm::dot_pair(r0, r1, xq);
+                    let (a0, a1) = a.split_at_mut(DSP_POSITIONS);
+                    *a0.get_mut(j).ok_or(BIAS)? = d0.wrapping_add(tail_dot(r0));
+                    *a1.get_mut(j).ok_or(BIAS)? = d1.wrapping_add(tail_dot(r1));
                 }
-                c += 2;
+                if let (Some(row), Some(a)) = (pairs.remainder().get(..k), accs.next()) {
+                    *a.get_mut(j).ok_or(BIAS)? = arm::dot(row, xq).wrapping_add(tail_dot(row));
+                }
             }
-            if let Some(row) = pairs.remainder().get(..k) {
-                let acc = base
-                    .get(c)
-                    .copied()
-                    .unwrap_or(0)
-                    .wrapping_add(arm::dot(row, xq))
-                    .wrapping_add(tail_dot(row));
-                *outs.get_mut(c * plane + p).ok_or(OUTPUT)? = requant(acc, lin, c0 + c)?;
+            // One channel at a time over the block's positions, so that its
+            // stage stays in registers and its outputs are contiguous.
+            for (((st, &b), dst), acc) in stages
+                .iter()
+                .zip(biases)
+                .zip(outs.chunks_exact_mut(plane))
+                .zip(sums.chunks_exact(DSP_POSITIONS))
+            {
+                st.apply_all(
+                    b,
+                    acc.get(..m).ok_or(BIAS)?,
+                    dst.get_mut(p0..).ok_or(OUTPUT)?,
+                );
             }
+            p0 += m;
         }
         c0 += n;
     }
     Ok(())
 }
+
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const WEIGHT: Error = Error::KernelLength {
+    what: "int8 conv2d weight",
+};
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const BIAS: Error = Error::KernelLength {
+    what: "int8 conv2d bias",
+};
 
 /// Output channels the AVX2 path computes together; wider layers gather each
 /// patch once per group of them.
@@ -289,7 +310,7 @@ fn checked<'a>(s: &Conv2dShape, lin: &QLinear<'a>, input: &'a [i8]) -> Result<Ch
 /// Channel `c0 + c`'s weight sum in `sums[c]` to `bias - zp * sum`
 /// (wrapping): the part of `sum_i w[i] * (x[i] - zp)` that does not depend
 /// on the input, once per call.
-#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+#[cfg(target_arch = "x86_64")]
 fn fold_bias(lin: &QLinear<'_>, c0: usize, sums: &mut [i32]) -> Result<()> {
     for (c, b) in sums.iter_mut().enumerate() {
         let bias = lin.bias.get(c0 + c).ok_or(Error::KernelLength {

@@ -42,6 +42,146 @@ pub(super) fn rescale(acc: i32, r: Requant, out_zp: i32) -> i32 {
     add_zero_point(multiply_by_quantized_multiplier_inlined(acc, r), out_zp)
 }
 
+/// One channel's output stage with its constants worked out once per layer:
+/// [`requant`] bit for bit, in about a third of the instructions on the
+/// Cortex-M4 where the shift is a right shift (every multiplier below 1,
+/// which is what a layer's output scale gives in practice) and the layer's
+/// accumulators are known to stay below `2^30` in magnitude (from its bias
+/// and its number of taps).
+///
+/// The short form, for such a channel:
+/// - gemmlowp's `SaturatingRoundingDoublingHighMul(a, M)`, a nudge of `2^30`
+///   (or `1 - 2^30` for a negative product) then a division by `2^31`
+///   truncating towards zero, equals `floor((a M + 2^30) / 2^31)` for either
+///   sign (for `a M = -n < 0` both are `-floor((n + 2^30 - 1) / 2^31)`),
+///   which is `floor((2a M + 2^31) / 2^32)`: one `SMMULR` of `2a` (exact for
+///   `|a| < 2^30`) and `M`. Its saturating case (`a == M == i32::MIN`)
+///   cannot occur.
+/// - `RoundingDivideByPOT(x, e)` (round half away from zero) is `(x +
+///   2^(e-1)) >> e` for `x >= 0` and `(x + 2^(e-1) - 1) >> e` for `x < 0`
+///   (`e >= 1`), with no overflow since `|x| < 2^30`; `e = 0` is `x`.
+#[cfg(any(all(target_arch = "arm", feature = "dsp"), test))]
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Prepared {
+    multiplier: i32,
+    /// The right shift, `0..=31`.
+    right: u32,
+    /// `2^(right - 1)`, or 0 for no shift.
+    nudge: i32,
+    /// -1 for a right shift (negative values round with one less), 0 for
+    /// none.
+    negative: i32,
+    /// The channel's parameters where the short form does not apply (a left
+    /// shift, an `i32::MIN` multiplier or possibly large accumulators).
+    general: Option<Requant>,
+    out_zp: i32,
+}
+
+/// The largest `|sum_i w[i] * (x[i] - zp)|` over `taps` terms: int8 weights
+/// (at most 128 in magnitude) times int8 differences (at most 255), or
+/// `None` if it does not fit a u64 (then no short form).
+#[cfg(any(all(target_arch = "arm", feature = "dsp"), test))]
+pub(super) fn sum_bound(taps: usize) -> Option<u64> {
+    u64::try_from(taps).ok()?.checked_mul(128 * 255)
+}
+
+#[cfg(any(all(target_arch = "arm", feature = "dsp"), test))]
+impl Prepared {
+    /// The stage of a zero multiplier (every output the zero point 0): a
+    /// placeholder for arrays filled with [`Prepared::new`].
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    pub(super) const ZERO: Self = Self {
+        multiplier: 0,
+        right: 0,
+        nudge: 0,
+        negative: 0,
+        general: None,
+        out_zp: 0,
+    };
+
+    /// Channel `channel` of `lin`, whose accumulator is its bias plus a sum
+    /// of at most `bound` in magnitude ([`sum_bound`]).
+    #[inline]
+    pub(super) fn new(lin: &QLinear<'_>, channel: usize, bound: Option<u64>) -> Result<Self> {
+        let r = params(lin, channel)?;
+        let bias = lin.bias.get(channel).ok_or(Error::KernelLength {
+            what: "int8 requantisation bias",
+        })?;
+        let small = bound
+            .and_then(|b| b.checked_add(u64::from(bias.unsigned_abs())))
+            .is_some_and(|b| b < 1 << 30);
+        let short = small && r.shift <= 0 && r.multiplier != i32::MIN;
+        let right = (-r.shift).clamp(0, 31) as u32;
+        Ok(Self {
+            multiplier: r.multiplier,
+            right,
+            nudge: if right == 0 { 0 } else { 1 << (right - 1) },
+            negative: if right == 0 { 0 } else { -1 },
+            general: (!short).then_some(r),
+            out_zp: lin.out_zp,
+        })
+    }
+
+    /// `out[i] = self.apply(bias + sums[i])` over the shorter of the two,
+    /// with the stage's constants held in registers for the whole loop (out
+    /// of line for that: inlined into the kernel, five of them were reloaded
+    /// from the stack per output).
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    #[inline(never)]
+    pub(super) fn apply_all(&self, bias: i32, sums: &[i32], out: &mut [i8]) {
+        let st = *self;
+        if st.general.is_none() {
+            for (o, &a) in out.iter_mut().zip(sums) {
+                *o = to_int8(st.short(bias.wrapping_add(a)), st.out_zp);
+            }
+        } else {
+            for (o, &a) in out.iter_mut().zip(sums) {
+                *o = st.apply(bias.wrapping_add(a));
+            }
+        }
+    }
+
+    /// The short form (see the type's doc; `|acc| < 2^30`), before the zero
+    /// point and the clamp.
+    #[inline(always)]
+    fn short(&self, acc: i32) -> i32 {
+        let x = doubled_rounding_high_mul(acc.wrapping_shl(1), self.multiplier);
+        (x.wrapping_add(self.nudge)
+            .wrapping_add((x >> 31) & self.negative))
+            >> self.right
+    }
+
+    /// The int8 output of accumulator `acc`.
+    #[inline(always)]
+    pub(super) fn apply(&self, acc: i32) -> i8 {
+        let v = match self.general {
+            None => self.short(acc),
+            Some(r) => multiply_by_quantized_multiplier(acc, r),
+        };
+        to_int8(v, self.out_zp)
+    }
+}
+
+/// `floor((a b + 2^31) / 2^32)`: ARM's `SMMULR`.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+#[inline(always)]
+fn doubled_rounding_high_mul(a: i32, b: i32) -> i32 {
+    let r: i32;
+    // SAFETY: a register-only instruction of every ARMv7E-M core.
+    unsafe {
+        core::arch::asm!("smmulr {r}, {a}, {b}", r = lateout(reg) r, a = in(reg) a,
+                         b = in(reg) b, options(pure, nomem, nostack, preserves_flags));
+    }
+    r
+}
+
+/// `floor((a b + 2^31) / 2^32)` (what `SMMULR` computes on ARM).
+#[cfg(all(test, not(all(target_arch = "arm", feature = "dsp"))))]
+#[inline(always)]
+fn doubled_rounding_high_mul(a: i32, b: i32) -> i32 {
+    ((i64::from(a) * i64::from(b) + (1 << 31)) >> 32) as i32
+}
+
 /// The zero point added (saturating) and the int8 clamp.
 #[inline(always)]
 fn to_int8(v: i32, out_zp: i32) -> i8 {
@@ -86,6 +226,93 @@ mod tests {
         // gemmlowp rounding: 3 * 0.5 = 1.5 -> 2, -3 * 0.5 = -1.5 -> -1.
         assert_eq!(requant(3, &lin, 0).unwrap(), 2 - 7);
         assert_eq!(requant(-3, &lin, 0).unwrap(), -1 - 7);
+    }
+
+    #[test]
+    fn the_prepared_stage_is_the_reference_bit_for_bit() {
+        // Right shifts of every size, a left shift (the general form), the
+        // zero multiplier, and accumulators at and around every edge.
+        let scales = [
+            0.999, 0.5, 0.3, 1e-2, 3.7e-3, 1e-4, 6e-7, 1e-9, 4.2, 0.0, 0.75,
+        ];
+        let f = Fixture::new(&[], &[0; 11], &scales, 0, -3);
+        let lin = f.lin();
+        let mut g = crate::quant::kernels::testing::Int8s::new(5);
+        let mut accs = [
+            i32::MIN,
+            i32::MIN + 1,
+            -(1 << 30),
+            -65_537,
+            -255,
+            -2,
+            -1,
+            0,
+            1,
+            2,
+            127,
+            65_536,
+            1 << 30,
+            i32::MAX - 1,
+            i32::MAX,
+        ]
+        .to_vec();
+        for _ in 0..20_000 {
+            let w = u32::from(g.int8() as u8)
+                | u32::from(g.int8() as u8) << 8
+                | u32::from(g.int8() as u8) << 16
+                | u32::from(g.int8() as u8) << 24;
+            accs.push(w as i32);
+            accs.push((w as i32) >> 12);
+        }
+        for (c, &scale) in scales.iter().enumerate() {
+            // No bound: the general form everywhere.
+            let p = Prepared::new(&lin, c, None).unwrap();
+            assert!(p.general.is_some());
+            for &acc in &accs {
+                assert_eq!(p.apply(acc), requant(acc, &lin, c).unwrap(), "acc {acc}");
+            }
+            // The short form where it applies, on every accumulator it may
+            // see (|acc| < 2^30).
+            let p = Prepared::new(&lin, c, Some((1 << 30) - 1)).unwrap();
+            assert_eq!(p.general.is_none(), scale < 1.0, "scale {scale}");
+            for &acc in accs.iter().filter(|a| a.unsigned_abs() < 1 << 30) {
+                assert_eq!(
+                    p.apply(acc),
+                    requant(acc, &lin, c).unwrap(),
+                    "acc {acc} scale {scale}"
+                );
+            }
+        }
+        // The bound counts the bias.
+        let f = Fixture::new(&[], &[1 << 20, -(1 << 20)], &[0.5, 0.5], 0, 0);
+        let lin = f.lin();
+        for c in 0..2 {
+            let tight = (1u64 << 30) - (1 << 20);
+            assert!(
+                Prepared::new(&lin, c, Some(tight - 1))
+                    .unwrap()
+                    .general
+                    .is_none()
+            );
+            assert!(
+                Prepared::new(&lin, c, Some(tight))
+                    .unwrap()
+                    .general
+                    .is_some()
+            );
+        }
+        assert_eq!(sum_bound(72), Some(72 * 128 * 255));
+        // A multiplier of i32::MIN (no quantiser writes one) takes the general form.
+        let min = Requant {
+            multiplier: i32::MIN,
+            shift: -3,
+        };
+        let mut p = Prepared::new(&lin, 0, None).unwrap();
+        p.general = Some(min);
+        assert_eq!(
+            p.apply(i32::MIN),
+            to_int8(multiply_by_quantized_multiplier(i32::MIN, min), -3)
+        );
     }
 
     #[test]
