@@ -3,9 +3,8 @@
 //! target: `SXTB16` sign-extends two int8 lanes to two int16 halves and
 //! `SMLAD` adds two 16 x 16 products to an accumulator in one instruction
 //! (the instructions CMSIS-NN's int8 kernels are built on). Like
-//! [`super::x86`], they compute int32 sums only; the bias, the input zero
-//! point and the requantisation are added by the callers with the scalar
-//! code.
+//! [`super::x86`], they compute int32 sums only; the callers add the bias
+//! and requantise (`requant::Prepared`, the scalar arithmetic's bits).
 //!
 //! # Exactness
 //!
@@ -15,16 +14,25 @@
 //! sticky Q flag on overflow), which is what the scalar kernels' wrapping
 //! accumulators hold whatever the order of the terms.
 //!
-//! - convolution ([`dot_pair`], [`expand`]): the patch minus the input
-//!   zero point is expanded once per output position to int16 pairs in
-//!   `SXTB16`'s lane order (`[x0, x2]`, `[x1, x3]` per four bytes), so each
-//!   weight word needs only its own two `SXTB16`s; two output channels share
-//!   each patch load.
+//! - convolution ([`dot_four`], [`dot_pair`], [`expand`]): the patch minus
+//!   the input zero point is expanded once per output position to int16
+//!   pairs in `SXTB16`'s lane order (`[x0, x2]`, `[x1, x3]` per four bytes),
+//!   so each weight word needs only its own two `SXTB16`s, shared by four
+//!   output positions ([`dot_four`]) or, for one position, each patch load
+//!   by two output channels ([`dot_pair`]).
 //! - dense ([`dense_quad`]): weights are `[in, out]`, so the two inputs of a
 //!   pair sit a row apart; after `SXTB16` each weight half meets its input
 //!   half in one `SMLAxy`.
 
 use core::arch::asm;
+
+// `dot_four`'s LDRD offsets (up to 1,008) and free register pairs are
+// Thumb-2 encodings; ARM mode allows 255 and even/odd pairs only.
+#[cfg(not(target_feature = "thumb-mode"))]
+compile_error!(
+    "cb-core's `dsp` feature needs a Thumb-2 target (thumbv7em-none-eabihf, \
+     thumbv7neon-unknown-linux-gnueabihf)"
+);
 
 /// `[sext(b0), sext(b2)]` as two int16 halves.
 #[inline(always)]
@@ -125,6 +133,69 @@ pub(super) fn dot_pair(w0: &[u8], w1: &[u8], xq: &[u32]) -> (i32, i32) {
         a1 = smlad(sxtb16_ror8(v), x[1], a1);
     }
     (a0, a1)
+}
+
+/// Expanded words of one position in [`dot_four`]'s buffer: 42 groups of
+/// four taps, so a patch of at most 168 whole taps.
+pub(super) const QUAD_WORDS: usize = 84;
+
+/// `sum_i w[i] * x_p[i]` for four output positions `p` at once over the
+/// first `4 * groups` taps: `xq[p]` is position `p`'s patch from [`expand`].
+/// Each weight word is loaded and split (`SXTB16`) once for the four
+/// positions: 17 instructions per 16 multiply-accumulates, where
+/// [`dot_pair`]'s two channels at one position take 14 per 8. Zero sums if
+/// `groups` exceeds the weights or the buffer (which the caller rules out).
+///
+/// The four patches sit `4 * QUAD_WORDS` = 336 bytes apart, so one base
+/// register reaches all of them with `LDRD`'s immediate offsets (at most
+/// 1,020).
+#[inline(never)]
+pub(super) fn dot_four(w: &[u8], xq: &[[u32; QUAD_WORDS]; 4], groups: usize) -> [i32; 4] {
+    if groups == 0 || groups > QUAD_WORDS / 2 || groups > w.len() / 4 {
+        return [0; 4];
+    }
+    let (mut a0, mut a1, mut a2, mut a3) = (0i32, 0i32, 0i32, 0i32);
+    // SAFETY: pass `g < groups` reads the weight word at `4g` (inside `w`,
+    // checked above; unaligned loads are allowed on ARMv7-M) and words `2g`
+    // and `2g + 1` of each of the four rows of `xq`, which `[[u32;
+    // QUAD_WORDS]; 4]` lays out contiguously, 336 bytes apart (`2g + 1 <
+    // QUAD_WORDS`, checked above). Only registers are written; `subs`
+    // clobbers the flags.
+    unsafe {
+        asm!(
+            "2:",
+            "ldr {u}, [{w}], #4",
+            "sxtb16 {t}, {u}",
+            "sxtb16 {u}, {u}, ror #8",
+            "ldrd {x0}, {x1}, [{x}, #336]",
+            "smlad {a1}, {t}, {x0}, {a1}",
+            "smlad {a1}, {u}, {x1}, {a1}",
+            "ldrd {x0}, {x1}, [{x}, #672]",
+            "smlad {a2}, {t}, {x0}, {a2}",
+            "smlad {a2}, {u}, {x1}, {a2}",
+            "ldrd {x0}, {x1}, [{x}, #1008]",
+            "smlad {a3}, {t}, {x0}, {a3}",
+            "smlad {a3}, {u}, {x1}, {a3}",
+            "ldrd {x0}, {x1}, [{x}], #8",
+            "smlad {a0}, {t}, {x0}, {a0}",
+            "smlad {a0}, {u}, {x1}, {a0}",
+            "subs {n}, {n}, #1",
+            "bne 2b",
+            w = inout(reg) w.as_ptr() => _,
+            x = inout(reg) xq.as_ptr() => _,
+            n = inout(reg) groups => _,
+            a0 = inout(reg) a0,
+            a1 = inout(reg) a1,
+            a2 = inout(reg) a2,
+            a3 = inout(reg) a3,
+            u = out(reg) _,
+            t = out(reg) _,
+            x0 = out(reg) _,
+            x1 = out(reg) _,
+            options(pure, readonly, nostack),
+        );
+    }
+    [a0, a1, a2, a3]
 }
 
 /// [`dot_pair`] for one row.

@@ -132,9 +132,11 @@ const DSP_POSITIONS: usize = 16;
 /// ARMv7E-M core (the `dsp` feature) and an int8 input zero point.
 ///
 /// Per output position the patch is gathered and expanded once to int16
-/// pairs of `x - zp` (so padding taps, which hold `zp`, are zeros), and
-/// dotted with two channels' weight rows at a time; the last `k mod 4` taps
-/// are added one by one. The sums of up to [`DSP_POSITIONS`] positions are
+/// pairs of `x - zp` (so padding taps, which hold `zp`, are zeros). Four
+/// positions at a time are dotted with each channel's weight row
+/// ([`arm::dot_four`](super::arm::dot_four), for patches of at most 168
+/// whole taps); the rest one position at a time, two channels' rows at a
+/// time. The last `k mod 4` taps are added one by one. The sums of up to [`DSP_POSITIONS`] positions are
 /// then requantised a channel at a time, with each channel's output stage
 /// prepared once per call ([`Prepared`](super::requant::Prepared): the
 /// scalar requantisation's bits).
@@ -164,7 +166,11 @@ fn conv2d_dsp(
     let patch = col.get_mut(..k).ok_or(PATCH)?;
     let whole = k - k % 4;
     let mut expanded = [0u32; DSP_PATCH / 2];
-    let xq = expanded.get_mut(..whole / 2).ok_or(PATCH)?;
+    // Four positions at a time where their expanded patches fit
+    // `arm::dot_four`'s buffer.
+    let mut quad_x = [[0u32; arm::QUAD_WORDS]; 4];
+    let quads = whole / 2 <= arm::QUAD_WORDS;
+    let mut tails = [[0i8; 3]; 4];
     let pad = zp as i8;
     let bound = super::requant::sum_bound(k);
     let mut stages = [Prepared::ZERO; DSP_GROUP];
@@ -184,10 +190,37 @@ fn conv2d_dsp(
         let mut p0 = 0;
         while p0 < plane {
             let m = DSP_POSITIONS.min(plane - p0);
-            for j in 0..m {
+            let mut j = 0;
+            while quads && j + 4 <= m {
+                for (i, (xq, t)) in quad_x.iter_mut().zip(tails.iter_mut()).enumerate() {
+                    let p = p0 + j + i;
+                    gather(s, x, [p / ow, p % ow], pad, patch)?;
+                    arm::expand(patch, zp, xq);
+                    for (t, &v) in t.iter_mut().zip(patch.get(whole..).unwrap_or(&[])) {
+                        *t = v;
+                    }
+                }
+                for (row, acc) in rows
+                    .chunks_exact(k)
+                    .zip(sums.chunks_exact_mut(DSP_POSITIONS))
+                {
+                    let d = arm::dot_four(row, &quad_x, whole / 4);
+                    let tail = row.get(whole..).unwrap_or(&[]);
+                    let acc = acc.get_mut(j..j + 4).ok_or(BIAS)?;
+                    for ((a, d), t) in acc.iter_mut().zip(d).zip(&tails) {
+                        *a = tail.iter().zip(t).fold(d, |a, (&w, &v)| {
+                            a.wrapping_add(i32::from(w as i8) * (i32::from(v) - zp))
+                        });
+                    }
+                }
+                j += 4;
+            }
+            for j in j..m {
                 let p = p0 + j;
+                let xq = expanded.get_mut(..whole / 2).ok_or(PATCH)?;
                 gather(s, x, [p / ow, p % ow], pad, patch)?;
                 arm::expand(patch, zp, xq);
+                let xq = &*xq;
                 let tail = patch.get(whole..).unwrap_or(&[]);
                 let tail_dot = |row: &[u8]| {
                     row.get(whole..)
