@@ -28,7 +28,7 @@ use core::arch::asm;
 
 // `dot_four`'s LDRD offsets (up to 1,008) and free register pairs are
 // Thumb-2 encodings; ARM mode allows 255 and even/odd pairs only.
-#[cfg(not(target_feature = "thumb-mode"))]
+#[cfg(not(cb_thumb))]
 compile_error!(
     "cb-core's `dsp` feature needs a Thumb-2 target (thumbv7em-none-eabihf, \
      thumbv7neon-unknown-linux-gnueabihf)"
