@@ -240,7 +240,12 @@ struct FirmwareResult {
     elf: String,
     sections: qemu::Sections,
     flash_bytes: u64,
+    /// The larger of the two below.
     stack_peak_bytes: u64,
+    /// Peak stack while building the agent (decoding and planning the blobs).
+    stack_peak_setup_bytes: u64,
+    /// Peak stack in the closed loop.
+    stack_peak_loop_bytes: u64,
     ram_bytes: u64,
     instructions_per_tick: f64,
     policy_macs: u64,
@@ -299,6 +304,8 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
             sections,
             flash_bytes: sections.flash(),
             stack_peak_bytes: stack,
+            stack_peak_setup_bytes: v("stack_peak_setup")?,
+            stack_peak_loop_bytes: v("stack_peak_loop")?,
             ram_bytes: sections.data + sections.bss + stack,
             instructions_per_tick: per_tick,
             policy_macs: host.policy_macs as u64,
@@ -313,7 +320,7 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
             passes: ok,
         };
         print(&format!(
-            "{precision} firmware: flash {} bytes (text {} + rodata {} + data {}), RAM {} bytes (data {} + bss {} + peak stack {})\n  \
+            "{precision} firmware: flash {} bytes (text {} + rodata {} + data {}), RAM {} bytes (data {} + bss {} + peak stack {}: {} building the agent, {} in the loop)\n  \
              per frame: policy {:.0} instructions ({:.2}/MAC over {} MACs), compressor {:.0} ({:.2}/MAC over {} MACs), whole step {:.0}\n  \
              bound on a 168 MHz Cortex-M4F at one instruction per cycle: {:.0} frames/s against a 20 Hz loop\n  \
              telemetry vs host ({} steps): {}, {} action mismatches, max relative bonus difference {:.2e}: {}\n",
@@ -325,6 +332,8 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
             sections.data,
             sections.bss,
             stack,
+            r.stack_peak_setup_bytes,
+            r.stack_peak_loop_bytes,
             pol,
             r.policy_instructions_per_mac,
             r.policy_macs,

@@ -166,6 +166,10 @@ pub fn run<const SF: usize, const SI: usize>(
     let mut agent = scenario
         .agent(policy, compressor, Some(precision))
         .unwrap_or_else(|e| fail("agent", e));
+    // Building the agent (decoding and planning both blobs, the int8 bonus
+    // table) needs more stack than the loop: measure the two apart.
+    let stack_setup = stack_peak();
+    paint_stack();
     let mut world = World::new(scenario.world, scenario.seed)
         .unwrap_or_else(|e| fail("world", AgentError::World(e)));
     let file = SemihostingFile::create("telemetry.bin\0")
@@ -205,6 +209,7 @@ pub fn run<const SF: usize, const SI: usize>(
         totals.kept,
         totals.link.bytes
     );
+    let stack_loop = stack_peak();
     hprintln!(
         "policy_ticks={} compressor_ticks={} step_ticks={} calibration_instructions={} calibration_ticks={}",
         policy_ticks,
@@ -214,8 +219,10 @@ pub fn run<const SF: usize, const SI: usize>(
         calibration_ticks
     );
     hprintln!(
-        "stack_peak={} scratch_f32={} scratch_i8={} agent_state={}",
-        stack_peak(),
+        "stack_peak={} stack_peak_setup={} stack_peak_loop={} scratch_f32={} scratch_i8={} agent_state={}",
+        stack_setup.max(stack_loop),
+        stack_setup,
+        stack_loop,
         agent.scratch_f32() * 4,
         agent.scratch_i8(),
         core::mem::size_of::<Agent<'_>>()
