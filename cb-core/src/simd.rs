@@ -18,6 +18,11 @@
 //! order, and the requantisation is the same scalar code at every level, so
 //! int8 outputs are bit-identical across levels (the tests check it).
 //!
+//! On aarch64, NEON (Advanced SIMD) is part of the architecture, so
+//! [`Level::Neon`] is always available there: the f32 GEMM tiles and dense
+//! blocks run on 4-lane fused multiply-adds (a drone's companion computer is
+//! usually an ARM board); the int8 kernels stay scalar.
+//!
 //! [`cap`] lowers the level for the whole process (tests and benchmarks
 //! compare levels in one run); the `portable` feature pins the portable
 //! kernels at build time (CI runs the test suite that way too).
@@ -32,10 +37,17 @@ pub enum Level {
     /// x86-64 AVX2 with fused multiply-add: 8 f32 lanes per instruction
     /// (32 int8 lanes for the int8 kernels).
     Avx2Fma = 2,
+    /// aarch64 NEON with fused multiply-add: 4 f32 lanes per instruction
+    /// (the f32 kernels only).
+    Neon = 3,
 }
 
 impl Level {
-    /// Every level, lowest first.
+    /// Every level of this architecture, lowest first.
+    #[cfg(target_arch = "aarch64")]
+    pub const ALL: [Level; 2] = [Level::Portable, Level::Neon];
+    /// Every level of this architecture, lowest first.
+    #[cfg(not(target_arch = "aarch64"))]
     pub const ALL: [Level; 2] = [Level::Portable, Level::Avx2Fma];
 
     /// Name for reports.
@@ -43,6 +55,7 @@ impl Level {
         match self {
             Level::Portable => "portable",
             Level::Avx2Fma => "avx2+fma",
+            Level::Neon => "neon",
         }
     }
 
@@ -92,6 +105,12 @@ pub(crate) fn avx2(level: Level) -> bool {
     level.min(detected()) == Level::Avx2Fma
 }
 
+/// Whether kernels asked for `level` take the NEON path: it is asked for
+/// and this is aarch64 (always false elsewhere).
+pub(crate) fn neon(level: Level) -> bool {
+    level.min(detected()) == Level::Neon
+}
+
 /// The levels this machine can run, lowest first (for tests and
 /// benchmarks that compare them).
 pub fn supported() -> impl Iterator<Item = Level> {
@@ -137,7 +156,13 @@ fn xcr0() -> u64 {
     (u64::from(hi) << 32) | u64::from(lo)
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(target_arch = "aarch64")]
+fn detect() -> Level {
+    // NEON is mandatory in AArch64 (and in every Rust aarch64 target).
+    Level::Neon
+}
+
+#[cfg(not(any(target_arch = "x86_64", target_arch = "aarch64")))]
 fn detect() -> Level {
     Level::Portable
 }
@@ -145,6 +170,17 @@ fn detect() -> Level {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn aarch64_always_has_neon_and_x86_never() {
+        #[cfg(target_arch = "aarch64")]
+        {
+            assert_eq!(detected(), Level::Neon);
+            assert!(neon(Level::Neon) && !neon(Level::Portable) && !avx2(Level::Neon));
+        }
+        #[cfg(target_arch = "x86_64")]
+        assert!(!neon(Level::Neon) && !supported().any(|l| l == Level::Neon));
+    }
 
     #[test]
     fn the_cap_lowers_the_level_and_lifts() {

@@ -25,6 +25,9 @@ pub fn forward_at(
     let avx2 = crate::simd::avx2(level);
     #[cfg(not(target_arch = "x86_64"))]
     let _ = avx2;
+    let neon = crate::simd::neon(level);
+    #[cfg(not(target_arch = "aarch64"))]
+    let _ = neon;
     let n_out = out.len();
     let needed = x.len().checked_mul(n_out).ok_or(Error::SizeOverflow)?;
     if weight.len() != needed || bias.len() != n_out {
@@ -51,6 +54,16 @@ pub fn forward_at(
         {
             // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
             *full = unsafe { super::x86::dense_block32(x, rows.clone(), c0, b) };
+            continue;
+        }
+        #[cfg(target_arch = "aarch64")]
+        if neon
+            && let (Ok(full), Ok(b)) = (
+                <&mut [f32; BLOCK]>::try_from(&mut *dst),
+                <&[[u8; 4]; BLOCK]>::try_from(b),
+            )
+        {
+            *full = super::neon::dense_block32(x, rows.clone(), c0, b);
             continue;
         }
         let mut acc = [0.0f32; BLOCK];

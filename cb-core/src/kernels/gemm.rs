@@ -51,6 +51,7 @@ pub fn gemm_bias_at(
     out: &mut [f32],
 ) -> Result<()> {
     let avx2 = crate::simd::avx2(level);
+    let neon = crate::simd::neon(level);
     let a_len = m.checked_mul(k).ok_or(Error::SizeOverflow)?;
     let out_len = m.checked_mul(n).ok_or(Error::SizeOverflow)?;
     let b_rows = packed_rows(k, n).ok_or(Error::SizeOverflow)?;
@@ -97,6 +98,9 @@ pub fn gemm_bias_at(
                 unsafe {
                     super::x86::tile4(block, packed, k, n, outs)
                 }
+            } else if neon {
+                #[cfg(target_arch = "aarch64")]
+                super::neon::tile4(block, packed, k, n, outs);
             } else {
                 tile4(block, packed, k, n, outs);
             }
@@ -110,6 +114,9 @@ pub fn gemm_bias_at(
                 unsafe {
                     super::x86::tile1(row, b, packed, k, o)
                 }
+            } else if neon {
+                #[cfg(target_arch = "aarch64")]
+                super::neon::tile1(row, b, packed, k, o);
             } else {
                 tile1(row, b, packed, k, o);
             }

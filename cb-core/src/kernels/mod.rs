@@ -1,7 +1,7 @@
 //! The compute kernels, one per file, as plain functions over slices (the
 //! TensorFlow Lite Micro "reference kernel" shape); the GEMM tiles and the
 //! dense layer also have AVX2 + FMA versions (`x86.rs`) that
-//! [`crate::simd`] picks at run time. Each takes borrowed weights
+//! [`crate::simd`] picks at run time, and NEON ones on aarch64 (`neon.rs`). Each takes borrowed weights
 //! ([`crate::blob::F32Le`]) and caller-owned buffers; none allocates.
 //!
 //! Shape checks happen once, at load time; the kernels still never index out of
@@ -15,6 +15,8 @@ pub mod activation;
 pub mod conv2d;
 pub mod dense;
 pub mod gemm;
+#[cfg(target_arch = "aarch64")]
+mod neon;
 mod panel;
 #[cfg(target_arch = "x86_64")]
 mod x86;
