@@ -45,6 +45,21 @@ fn forward(c: &mut Criterion) {
                     black_box(p.bonus)
                 })
             });
+            // A batch of 16 through `Model::bonuses`: the time is per batch;
+            // the throughput (MAC/s) compares with the single passes'.
+            let batch = random_observation(16 * model.input_len(), 3);
+            let mut batch_scratch = vec![0.0f32; model.batch_scratch_len(16)];
+            let mut bonuses = [0.0f32; 16];
+            group.throughput(Throughput::Elements(16 * model.macs() as u64));
+            group.bench_function(id("bonuses_batch16"), |b| {
+                b.iter(|| {
+                    model
+                        .bonuses(black_box(&batch[..]), &mut batch_scratch, &mut bonuses)
+                        .expect("batch");
+                    black_box(bonuses[0])
+                })
+            });
+            group.throughput(Throughput::Elements(model.macs() as u64));
             group.bench_function(id("posterior_u8_pixels"), |b| {
                 b.iter(|| {
                     let p = model

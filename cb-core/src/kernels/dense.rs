@@ -22,84 +22,138 @@ pub fn forward_at(
     bias: F32Le<'_>,
     out: &mut [f32],
 ) -> Result<()> {
-    let avx2 = crate::simd::avx2(level);
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = avx2;
-    let neon = crate::simd::neon(level);
-    #[cfg(not(target_arch = "aarch64"))]
-    let _ = neon;
-    let n_out = out.len();
-    let needed = x.len().checked_mul(n_out).ok_or(Error::SizeOverflow)?;
-    if weight.len() != needed || bias.len() != n_out {
-        return Err(Error::KernelLength {
-            what: "dense weight or bias",
-        });
+    forward_batch_at(level, x, 1, weight, bias, out)
+}
+
+/// Input rows per pass of [`forward_batch`] over its samples: with
+/// [`BLOCK`] = 32 outputs, 16 KiB of weights, which stay in the L1 cache
+/// while every sample's accumulators run over them.
+pub const BATCH_ROWS: usize = 128;
+
+/// [`forward`] for `n` samples at once: `xs` is `n` inputs of `xs.len() /
+/// n` values each, `out` `n` rows of `out.len() / n` outputs. Each block of
+/// weights ([`BLOCK`] outputs by [`BATCH_ROWS`] inputs) is read from memory
+/// once for all the samples instead of once per sample, and every output
+/// sums the same products in the same order as [`forward`] on its sample, so
+/// the results are the same bits.
+pub fn forward_batch(
+    xs: &[f32],
+    n: usize,
+    weight: F32Le<'_>,
+    bias: F32Le<'_>,
+    out: &mut [f32],
+) -> Result<()> {
+    forward_batch_at(crate::simd::active(), xs, n, weight, bias, out)
+}
+
+/// [`forward_batch`] with the loops of `level`.
+pub fn forward_batch_at(
+    level: Level,
+    xs: &[f32],
+    n: usize,
+    weight: F32Le<'_>,
+    bias: F32Le<'_>,
+    out: &mut [f32],
+) -> Result<()> {
+    const LENGTHS: Error = Error::KernelLength {
+        what: "dense weight or bias",
+    };
+    if n == 0 {
+        return if xs.is_empty() && out.is_empty() {
+            Ok(())
+        } else {
+            Err(LENGTHS)
+        };
+    }
+    let (n_in, n_out) = (xs.len() / n, out.len() / n);
+    let needed = n_in.checked_mul(n_out).ok_or(Error::SizeOverflow)?;
+    if !xs.len().is_multiple_of(n)
+        || !out.len().is_multiple_of(n)
+        || weight.len() != needed
+        || bias.len() != n_out
+    {
+        return Err(LENGTHS);
     }
     if n_out == 0 {
         return Ok(());
     }
     let rows = weight.words().chunks_exact(n_out);
-    for (c, (dst, b)) in out
-        .chunks_mut(BLOCK)
-        .zip(bias.words().chunks(BLOCK))
-        .enumerate()
-    {
+    let chunk = if n == 1 { n_in.max(1) } else { BATCH_ROWS };
+    for (c, b) in bias.words().chunks(BLOCK).enumerate() {
         let c0 = c * BLOCK;
-        #[cfg(target_arch = "x86_64")]
-        if avx2
-            && let (Ok(full), Ok(b)) = (
-                <&mut [f32; BLOCK]>::try_from(&mut *dst),
-                <&[[u8; 4]; BLOCK]>::try_from(b),
-            )
-        {
-            // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
-            *full = unsafe { super::x86::dense_block32(x, rows.clone(), c0, b) };
-            continue;
-        }
-        #[cfg(target_arch = "aarch64")]
-        if neon
-            && let (Ok(full), Ok(b)) = (
-                <&mut [f32; BLOCK]>::try_from(&mut *dst),
-                <&[[u8; 4]; BLOCK]>::try_from(b),
-            )
-        {
-            *full = super::neon::dense_block32(x, rows.clone(), c0, b);
-            continue;
-        }
-        let mut acc = [0.0f32; BLOCK];
-        for (a, b) in acc.iter_mut().zip(b) {
-            *a = f32::from_le_bytes(*b);
-        }
-        if dst.len() == BLOCK {
-            // A whole block: fixed-size rows, so the accumulators stay in
-            // registers across the inputs.
-            for (&xi, row) in x.iter().zip(rows.clone()) {
-                if xi == 0.0 {
-                    continue;
-                }
-                let Some(ws) = row.get(c0..).and_then(|r| r.first_chunk::<BLOCK>()) else {
-                    continue;
-                };
-                for (a, w) in acc.iter_mut().zip(ws) {
-                    *a += xi * f32::from_le_bytes(*w);
-                }
-            }
-        } else {
-            for (&xi, row) in x.iter().zip(rows.clone()) {
-                if xi == 0.0 {
-                    continue;
-                }
-                let Some(ws) = row.get(c0..) else { continue };
-                for (a, w) in acc.iter_mut().zip(ws) {
-                    *a += xi * f32::from_le_bytes(*w);
-                }
+        for dst in out.chunks_exact_mut(n_out) {
+            let dst = dst.get_mut(c0..c0 + b.len()).ok_or(LENGTHS)?;
+            for (o, b) in dst.iter_mut().zip(b) {
+                *o = f32::from_le_bytes(*b);
             }
         }
-        for (o, a) in dst.iter_mut().zip(&acc) {
-            *o = *a;
+        let mut r0 = 0;
+        while r0 < n_in {
+            let r1 = (r0 + chunk).min(n_in);
+            for (x, dst) in xs.chunks_exact(n_in).zip(out.chunks_exact_mut(n_out)) {
+                let x = x.get(r0..r1).ok_or(LENGTHS)?;
+                let part = rows.clone().skip(r0);
+                let dst = dst.get_mut(c0..c0 + b.len()).ok_or(LENGTHS)?;
+                if let Ok(full) = <&mut [f32; BLOCK]>::try_from(&mut *dst) {
+                    block(level, x, part, c0, full);
+                } else {
+                    partial(x, part, c0, dst);
+                }
+            }
+            r0 = r1;
         }
     }
     Ok(())
+}
+
+/// `acc[j] += sum_i x[i] * row_i[c0 + j]` over the rows `rows` (one per
+/// input, in order, zero inputs skipped) for a whole block, with the loop of
+/// `level`.
+fn block<'w>(
+    level: Level,
+    x: &[f32],
+    rows: impl Iterator<Item = &'w [[u8; 4]]> + Clone,
+    c0: usize,
+    acc: &mut [f32; BLOCK],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::avx2(level) {
+        // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
+        *acc = unsafe { super::x86::dense_block32(x, rows, c0, acc) };
+        return;
+    }
+    #[cfg(target_arch = "aarch64")]
+    if crate::simd::neon(level) {
+        *acc = super::neon::dense_block32(x, rows, c0, acc);
+        return;
+    }
+    let _ = level;
+    // Fixed-size rows, so the accumulators stay in registers across the
+    // inputs.
+    for (&xi, row) in x.iter().zip(rows) {
+        if xi == 0.0 {
+            continue;
+        }
+        let Some(ws) = row.get(c0..).and_then(|r| r.first_chunk::<BLOCK>()) else {
+            continue;
+        };
+        for (a, w) in acc.iter_mut().zip(ws) {
+            *a += xi * f32::from_le_bytes(*w);
+        }
+    }
+}
+
+/// [`block`] for the last, shorter block (portable at every level).
+fn partial<'w>(x: &[f32], rows: impl Iterator<Item = &'w [[u8; 4]]>, c0: usize, acc: &mut [f32]) {
+    for (&xi, row) in x.iter().zip(rows) {
+        if xi == 0.0 {
+            continue;
+        }
+        let Some(ws) = row.get(c0..) else { continue };
+        for (a, w) in acc.iter_mut().zip(ws) {
+            *a += xi * f32::from_le_bytes(*w);
+        }
+    }
 }
 
 /// Outputs accumulated together in registers: 32 (four AVX2 registers),
@@ -148,6 +202,47 @@ mod tests {
             levels += 1;
         }
         assert!(levels >= 1);
+    }
+
+    #[test]
+    fn a_batch_is_each_sample_alone_bit_for_bit_at_every_level() {
+        // 300 inputs: two full row chunks and a partial one; 70 outputs: two
+        // whole blocks and a partial one (BLOCK 32; 8 on ARM).
+        extern crate std;
+        use std::vec::Vec;
+        let (n_in, n_out, n) = (300, 70, 5);
+        let xs: Vec<f32> = (0..n * n_in)
+            .map(|i| {
+                if i % 7 == 0 {
+                    0.0
+                } else {
+                    (i as f32 * 0.37).sin()
+                }
+            })
+            .collect();
+        let w: Vec<u8> = (0..n_in * n_out)
+            .flat_map(|i| (i as f32 * 0.011).cos().to_le_bytes())
+            .collect();
+        let b: Vec<u8> = (0..n_out)
+            .flat_map(|i| (i as f32 * 0.1 - 3.0).to_le_bytes())
+            .collect();
+        for level in crate::simd::supported() {
+            let mut batch = std::vec![0.0f32; n * n_out];
+            forward_batch_at(level, &xs, n, F32Le::new(&w), F32Le::new(&b), &mut batch).unwrap();
+            for (x, got) in xs.chunks_exact(n_in).zip(batch.chunks_exact(n_out)) {
+                let mut one = [0.0f32; 70];
+                forward_at(level, x, F32Le::new(&w), F32Le::new(&b), &mut one).unwrap();
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(got), bits(&one), "{level:?}");
+            }
+        }
+        let mut out = [0.0f32; 4];
+        assert_eq!(
+            forward_batch(&xs[..7], 2, F32Le::new(&w), F32Le::new(&b), &mut out),
+            Err(Error::KernelLength {
+                what: "dense weight or bias"
+            })
+        );
     }
 
     fn le(v: &[f32]) -> [u8; 24] {

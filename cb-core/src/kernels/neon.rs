@@ -112,18 +112,19 @@ fn load_words(w: &[[u8; 4]; L]) -> float32x4_t {
     unsafe { vld1q_f32(v.as_ptr()) }
 }
 
-/// One block of 32 outputs of a dense layer: `acc[j] = bias[j] + sum_i
+/// One block of 32 outputs of a dense layer: `acc[j] = init[j] + sum_i
 /// x[i] * row_i[c0 + j]` over the rows whose input is non-zero, as
 /// [`super::dense`]'s portable loop (8 of the 32 registers).
 pub(super) fn dense_block32<'w>(
     x: &[f32],
     rows: impl Iterator<Item = &'w [[u8; 4]]>,
     c0: usize,
-    bias: &[[u8; 4]; 32],
+    init: &[f32; 32],
 ) -> [f32; 32] {
     let mut acc = [splat(0.0); 32 / L];
-    for (a, b) in acc.iter_mut().zip(bias.as_chunks::<L>().0) {
-        *a = load_words(b);
+    for (a, b) in acc.iter_mut().zip(init.as_chunks::<L>().0) {
+        // SAFETY: `b` holds exactly 4 floats.
+        *a = unsafe { vld1q_f32(b.as_ptr()) };
     }
     for (&xi, row) in x.iter().zip(rows) {
         if xi == 0.0 {

@@ -108,7 +108,7 @@ fn load_words(w: &[[u8; 4]; 8]) -> __m256 {
     unsafe { _mm256_loadu_ps(v.as_ptr()) }
 }
 
-/// One block of 32 outputs of a dense layer: `acc[j] = bias[j] + sum_i
+/// One block of 32 outputs of a dense layer: `acc[j] = init[j] + sum_i
 /// x[i] * row_i[c0 + j]` over the rows whose input is non-zero, as
 /// [`super::dense`]'s portable loop.
 ///
@@ -119,11 +119,12 @@ pub(super) unsafe fn dense_block32<'w>(
     x: &[f32],
     rows: impl Iterator<Item = &'w [[u8; 4]]>,
     c0: usize,
-    bias: &[[u8; 4]; 32],
+    init: &[f32; 32],
 ) -> [f32; 32] {
     let mut acc = [_mm256_setzero_ps(); 4];
-    for (a, b) in acc.iter_mut().zip(bias.as_chunks::<8>().0) {
-        *a = load_words(b);
+    for (a, b) in acc.iter_mut().zip(init.as_chunks::<8>().0) {
+        // SAFETY: `b` holds exactly 8 floats.
+        *a = unsafe { _mm256_loadu_ps(b.as_ptr()) };
     }
     for (&xi, row) in x.iter().zip(rows) {
         if xi == 0.0 {

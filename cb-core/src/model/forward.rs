@@ -96,20 +96,19 @@ pub(super) fn layout(plan: &Plan<'_>) -> Result<Layout> {
     Layout::new(s.max_activation, s.max_packed, latent, actions, values).ok_or(Error::SizeOverflow)
 }
 
-/// Run `plan` on `obs` (normalised by `normaliser`) in `scratch`, handing
-/// every intermediate tensor to `trace`; see [`crate::Model::infer_traced`].
-pub(super) fn infer_traced<'s, O: Observation + ?Sized>(
+/// Normalise `obs` into `cur` and run the trunk of `plan` (the two
+/// activation buffers swap after each layer, `col` holds the convolutions'
+/// packed patches), handing every intermediate tensor to `trace`; returns the
+/// features.
+fn trunk<'r, O: Observation + ?Sized>(
     plan: &Plan<'_>,
     normaliser: &ObservationNormaliser<'_>,
     obs: &O,
-    scratch: &'s mut [f32],
+    mut cur: &'r mut [f32],
+    mut next: &'r mut [f32],
+    col: &mut [f32],
     trace: &mut dyn FnMut(Stage, &[f32]),
-) -> Result<Outputs<'s>> {
-    let layout = layout(plan)?;
-    layout.check(scratch)?;
-    let r = layout.split(scratch)?;
-    let (mut cur, mut next) = (r.cur, r.next);
-
+) -> Result<&'r [f32]> {
     obs.normalise_into(normaliser, cur)?;
     let mut len = plan.sizes.input_len;
     trace(Stage::Input, first(cur, len)?);
@@ -122,7 +121,7 @@ pub(super) fn infer_traced<'s, O: Observation + ?Sized>(
             } => {
                 let out_len = conv_out_len(shape)?;
                 let out = first_mut(next, out_len)?;
-                conv2d::forward(shape, first(cur, len)?, weight, bias, r.col, out)?;
+                conv2d::forward(shape, first(cur, len)?, weight, bias, col, out)?;
                 core::mem::swap(&mut cur, &mut next);
                 len = out_len;
             }
@@ -142,7 +141,94 @@ pub(super) fn infer_traced<'s, O: Observation + ?Sized>(
         }
         trace(Stage::Layer(index), first(cur, len)?);
     }
-    let features = first(cur, plan.sizes.features)?;
+    first(cur, plan.sizes.features)
+}
+
+/// f32 scratch of [`bonuses`] for `n` observations: one pass's, then `n`
+/// feature vectors and `n` outputs of each compressor head.
+pub(super) fn batch_scratch_len(plan: &Plan<'_>, n: usize) -> Option<usize> {
+    let latent = plan.compressor.map_or(0, |(mu, _)| mu.outputs);
+    let per = latent.checked_mul(2)?.checked_add(plan.sizes.features)?;
+    layout(plan).ok()?.total().checked_add(per.checked_mul(n)?)
+}
+
+/// The bonus of each of the `out.len()` observations concatenated in
+/// `observations`; see [`crate::Model::bonuses`].
+pub(super) fn bonuses<T>(
+    plan: &Plan<'_>,
+    normaliser: &ObservationNormaliser<'_>,
+    observations: &[T],
+    scratch: &mut [f32],
+    out: &mut [f32],
+) -> Result<()>
+where
+    [T]: Observation,
+{
+    let (mu_head, sigma_head) = plan.compressor.ok_or(Error::NoCompressorHead)?;
+    let (n, input_len) = (out.len(), plan.sizes.input_len);
+    let expected = n.checked_mul(input_len).ok_or(Error::SizeOverflow)?;
+    if observations.len() != expected || input_len == 0 {
+        return Err(Error::InputLength {
+            expected,
+            found: observations.len(),
+        });
+    }
+    let needed = batch_scratch_len(plan, n).ok_or(Error::SizeOverflow)?;
+    if scratch.len() < needed {
+        return Err(Error::ScratchTooSmall {
+            needed,
+            found: scratch.len(),
+        });
+    }
+    let layout = layout(plan)?;
+    let (k, f) = (mu_head.outputs, plan.sizes.features);
+    let (one, rest) = scratch.split_at_mut(layout.total());
+    let (features, rest) = rest.split_at_mut(n * f);
+    let (mus, rest) = rest.split_at_mut(n * k);
+    let sigmas = first_mut(rest, n * k)?;
+    for (obs, dst) in observations
+        .chunks_exact(input_len)
+        .zip(features.chunks_exact_mut(f.max(1)))
+    {
+        let r = layout.split(&mut *one)?;
+        let feat = trunk(plan, normaliser, obs, r.cur, r.next, r.col, &mut |_, _| {})?;
+        for (d, &v) in dst.iter_mut().zip(feat) {
+            *d = v;
+        }
+    }
+    dense::forward_batch(features, n, mu_head.weight, mu_head.bias, mus)?;
+    dense::forward_batch(features, n, sigma_head.weight, sigma_head.bias, sigmas)?;
+    for ((mu, pre), o) in mus
+        .chunks_exact(k.max(1))
+        .zip(sigmas.chunks_exact(k.max(1)))
+        .zip(out.iter_mut())
+    {
+        // The sum of [`infer_traced`], in the same order.
+        let mut bonus = 0.0f32;
+        for (&m, &a) in mu.iter().zip(pre) {
+            bonus += bonus::kl_term(m, a);
+        }
+        if !bonus.is_finite() {
+            return Err(Error::NonFiniteOutput);
+        }
+        *o = bonus;
+    }
+    Ok(())
+}
+
+/// Run `plan` on `obs` (normalised by `normaliser`) in `scratch`, handing
+/// every intermediate tensor to `trace`; see [`crate::Model::infer_traced`].
+pub(super) fn infer_traced<'s, O: Observation + ?Sized>(
+    plan: &Plan<'_>,
+    normaliser: &ObservationNormaliser<'_>,
+    obs: &O,
+    scratch: &'s mut [f32],
+    trace: &mut dyn FnMut(Stage, &[f32]),
+) -> Result<Outputs<'s>> {
+    let layout = layout(plan)?;
+    layout.check(scratch)?;
+    let r = layout.split(scratch)?;
+    let features = trunk(plan, normaliser, obs, r.cur, r.next, r.col, trace)?;
 
     let posterior = match plan.compressor {
         Some((mu_head, sigma_head)) => {

@@ -126,6 +126,31 @@ impl<'a> Model<'a> {
         forward::infer_traced(&self.plan, &self.normaliser(), obs, scratch, trace)
     }
 
+    /// f32 scratch [`Model::bonuses`] needs for `n` observations: one pass's
+    /// ([`Model::scratch_len`]) plus `n` feature vectors and `n` outputs of
+    /// each compressor head (`usize::MAX` if that overflows).
+    pub fn batch_scratch_len(&self, n: usize) -> usize {
+        forward::batch_scratch_len(&self.plan, n).unwrap_or(usize::MAX)
+    }
+
+    /// The novelty bonus of each of `out.len()` observations, concatenated in
+    /// `observations` (`f32` values or `u8` pixels): the same bits as that
+    /// many [`Model::posterior`] calls. The trunk runs once per observation;
+    /// the mu and sigma heads run for all of them together
+    /// ([`crate::kernels::dense::forward_batch`]), so their weights (most of
+    /// a compressor's bytes: 1.6 MB of the Atari one's 1.9 MB) are read from
+    /// memory once per batch instead of once per observation.
+    ///
+    /// Errors as [`Model::posterior`], and [`Error::InputLength`] if
+    /// `observations` is not `out.len()` observations long; the bonuses
+    /// written before an error are left in `out`.
+    pub fn bonuses<T>(&self, observations: &[T], scratch: &mut [f32], out: &mut [f32]) -> Result<()>
+    where
+        [T]: Observation,
+    {
+        forward::bonuses(&self.plan, &self.normaliser(), observations, scratch, out)
+    }
+
     /// The compressor's posterior and novelty bonus for one observation (see
     /// [`Model::infer`]); [`Error::NoCompressorHead`] for a policy-only model.
     pub fn posterior<'s, O: Observation + ?Sized>(
