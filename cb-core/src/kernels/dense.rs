@@ -128,8 +128,10 @@ fn block<'w>(
         return;
     }
     let _ = level;
-    // Fixed-size rows, so the accumulators stay in registers across the
-    // inputs.
+    // A local copy and fixed-size rows, so the accumulators stay in
+    // registers across the inputs (through the reference, the Cortex-M4
+    // build loaded and stored them around every multiply-add).
+    let mut a = *acc;
     for (&xi, row) in x.iter().zip(rows) {
         if xi == 0.0 {
             continue;
@@ -137,10 +139,11 @@ fn block<'w>(
         let Some(ws) = row.get(c0..).and_then(|r| r.first_chunk::<BLOCK>()) else {
             continue;
         };
-        for (a, w) in acc.iter_mut().zip(ws) {
+        for (a, w) in a.iter_mut().zip(ws) {
             *a += xi * f32::from_le_bytes(*w);
         }
     }
+    *acc = a;
 }
 
 /// [`block`] for the last, shorter block (portable at every level).
