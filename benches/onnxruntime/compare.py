@@ -17,6 +17,10 @@ One run does both sides:
    execution, every graph optimisation, the best over R repeats of the mean
    over P passes.
 
+With `--tract`, the same ONNX graphs also run in tract (a Rust ONNX
+runtime, `benches/tract`, built on first use), checked and timed the same
+way, in the same run.
+
 It prints a table (time per pass, GMAC/s, the fraction of one core's AVX-512
 f32 peak: 2 FMA ports x 16 lanes = 32 MACs per cycle at --ghz) and writes
 the JSON result atomically.
@@ -184,6 +188,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=5, help="timed repeats, best kept (default 5)")
     ap.add_argument("--passes", type=int, default=300, help="forward passes per repeat (default 300)")
     ap.add_argument("--ghz", type=float, default=cpu_ghz(), help="core clock for the peak fraction (default: /proc/cpuinfo)")
+    ap.add_argument("--tract", action="store_true", help="also time tract (builds benches/tract)")
     a = ap.parse_args()
     if a.repeats < 1 or a.passes < 1:
         fail("--repeats and --passes must be at least 1")
@@ -194,7 +199,7 @@ def main():
         if r.returncode != 0:
             fail(f"{' '.join(cmd)} failed ({r.returncode})")
         doc = json.load(open(Path(tmp) / "peer.json"))
-        rows = []
+        rows, listed = [], []
         for m in doc["models"]:
             weights = np.fromfile(Path(tmp) / m["weights"], dtype="<f4")
             model, shape = build_graph(m, weights)
@@ -216,11 +221,32 @@ def main():
             if not all(d < 1e-3 for d in diff.values()):
                 fail(f"{m['name']}: ONNX Runtime and cb-core disagree: {diff}")
             ort_s = time_ort(sess, feed, a.repeats, a.passes)
+            if a.tract:
+                name = m["name"]
+                onnx.save(model, str(Path(tmp) / f"{name}.onnx"))
+                obs.astype("<f4").tofile(Path(tmp) / f"{name}.input.bin")
+                np.concatenate([np.asarray(ref["mu"], dtype="<f4"), np.asarray(ref["sigma"], dtype="<f4"),
+                                np.asarray([ref["bonus"]], dtype="<f4")]).tofile(Path(tmp) / f"{name}.expected.bin")
+                listed.append({"name": name, "shape": shape})
             rows.append({
                 "model": m["name"], "macs": m["macs"], "params": m["params"],
                 "max_abs_difference": diff,
                 "seconds_per_pass": {"onnxruntime": ort_s, **{f"cb-core {k}": v for k, v in ref["seconds_per_pass"].items()}},
             })
+        if a.tract:
+            json.dump({"models": listed}, open(Path(tmp) / "models.json", "w"))
+            cmd = ["cargo", "run", "--release", "-q", "--manifest-path", str(ROOT / "benches/tract/Cargo.toml"), "--",
+                   tmp, str(a.repeats), str(a.passes)]
+            r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+            if r.returncode != 0:
+                fail(f"{' '.join(cmd)} failed ({r.returncode}):\n{r.stderr}")
+            tract = json.loads(r.stdout.strip().splitlines()[-1])
+            for row in rows:
+                t = tract[row["model"]]
+                if t["max_abs_difference"] >= 1e-3:
+                    fail(f"{row['model']}: tract and cb-core disagree by {t['max_abs_difference']}")
+                row["seconds_per_pass"]["tract"] = t["seconds_per_pass"]
+                row["max_abs_difference_tract"] = t["max_abs_difference"]
     result = {
         "onnxruntime": ort.__version__, "numpy": np.__version__, "threads": 1,
         "repeats": a.repeats, "passes": a.passes, "ghz": a.ghz,
