@@ -145,3 +145,138 @@ pub(super) unsafe fn dense_block32<'w>(
     }
     out
 }
+
+/// The panel rows `packed` holds for `n` columns: at most `ceil(n / NR)`
+/// panels of `k` rows (the scratch may be longer).
+#[inline(always)]
+fn used_panels(packed: &[[f32; NR]], k: usize, n: usize) -> &[[f32; NR]] {
+    let rows = n.div_ceil(NR).saturating_mul(k).min(packed.len());
+    packed.get(..rows).unwrap_or(&[])
+}
+
+/// The 16 lanes of a panel row as one AVX-512 register.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn load16(v: &[f32; NR]) -> core::arch::x86_64::__m512 {
+    // SAFETY: `v` holds exactly 16 floats; the load is unaligned.
+    unsafe { core::arch::x86_64::_mm512_loadu_ps(v.as_ptr()) }
+}
+
+/// `reg`'s 16 lanes into `dst` (as many as it holds).
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[target_feature(enable = "avx512f")]
+#[inline]
+unsafe fn store16(reg: core::arch::x86_64::__m512, dst: &mut [f32]) {
+    let mut v = [0.0f32; NR];
+    // SAFETY: `v` holds exactly 16 floats.
+    unsafe { core::arch::x86_64::_mm512_storeu_ps(v.as_mut_ptr(), reg) };
+    for (o, x) in dst.iter_mut().zip(&v) {
+        *o = *x;
+    }
+}
+
+/// Four rows of `A` against every panel, two panels (32 columns) at a time
+/// on AVX-512 registers: [`super::gemm`]'s `tile4`, with each output's
+/// multiply-adds in the same order as [`tile4`]'s, so the same bits.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn tile4_avx512(
+    a: [(&[[u8; 4]], f32); MR],
+    packed: &[[f32; NR]],
+    k: usize,
+    n: usize,
+    mut out: [&mut [f32]; MR],
+) {
+    use core::arch::x86_64::{_mm512_fmadd_ps, _mm512_set1_ps};
+    let [(a0, b0), (a1, b1), (a2, b2), (a3, b3)] = a;
+    let packed = used_panels(packed, k, n);
+    let mut pairs = packed.chunks_exact(2 * k);
+    let mut c0 = 0;
+    for two in pairs.by_ref() {
+        let (p0, p1) = two.split_at(k);
+        let mut acc = [b0, b1, b2, b3].map(|b| [_mm512_set1_ps(b), _mm512_set1_ps(b)]);
+        for (((((u, v), w0), w1), w2), w3) in p0.iter().zip(p1).zip(a0).zip(a1).zip(a2).zip(a3) {
+            // SAFETY: AVX-512F, required of the caller.
+            let (lo, hi) = unsafe { (load16(u), load16(v)) };
+            for (acc_row, w) in acc.iter_mut().zip([w0, w1, w2, w3]) {
+                let wv = _mm512_set1_ps(f32::from_le_bytes(*w));
+                acc_row[0] = _mm512_fmadd_ps(wv, lo, acc_row[0]);
+                acc_row[1] = _mm512_fmadd_ps(wv, hi, acc_row[1]);
+            }
+        }
+        for (dst, acc_row) in out.iter_mut().zip(&acc) {
+            if let Some(d) = dst.get_mut(c0..) {
+                let (d0, d1) = d.split_at_mut(d.len().min(NR));
+                // SAFETY: as above.
+                unsafe {
+                    store16(acc_row[0], d0);
+                    store16(acc_row[1], d1);
+                }
+            }
+        }
+        c0 += 2 * NR;
+    }
+    let last = pairs.remainder();
+    if last.len() == k && k > 0 {
+        let mut acc = [b0, b1, b2, b3].map(|b| _mm512_set1_ps(b));
+        for ((((u, w0), w1), w2), w3) in last.iter().zip(a0).zip(a1).zip(a2).zip(a3) {
+            // SAFETY: as above.
+            let lo = unsafe { load16(u) };
+            for (acc_row, w) in acc.iter_mut().zip([w0, w1, w2, w3]) {
+                *acc_row = _mm512_fmadd_ps(_mm512_set1_ps(f32::from_le_bytes(*w)), lo, *acc_row);
+            }
+        }
+        for (dst, acc_row) in out.iter_mut().zip(acc) {
+            if let Some(d) = dst.get_mut(c0..) {
+                // SAFETY: as above.
+                unsafe { store16(acc_row, d) };
+            }
+        }
+    }
+}
+
+/// One row of `A` against every panel, two panels at a time on AVX-512
+/// registers: [`super::gemm`]'s `tile1`, the same bits as [`tile1`].
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[target_feature(enable = "avx512f")]
+pub(super) unsafe fn tile1_avx512(
+    a: &[[u8; 4]],
+    bias: f32,
+    packed: &[[f32; NR]],
+    k: usize,
+    out: &mut [f32],
+) {
+    use core::arch::x86_64::{_mm512_fmadd_ps, _mm512_set1_ps};
+    let n = out.len();
+    let packed = used_panels(packed, k, n);
+    for (panels, dst) in packed.chunks(2 * k).zip(out.chunks_mut(2 * NR)) {
+        let (p0, p1) = panels.split_at(k.min(panels.len()));
+        let (mut lo, mut hi) = (_mm512_set1_ps(bias), _mm512_set1_ps(bias));
+        for (i, w) in a.iter().enumerate().take(k) {
+            let wv = _mm512_set1_ps(f32::from_le_bytes(*w));
+            if let Some(u) = p0.get(i) {
+                // SAFETY: AVX-512F, required of the caller.
+                lo = _mm512_fmadd_ps(wv, unsafe { load16(u) }, lo);
+            }
+            if let Some(v) = p1.get(i) {
+                // SAFETY: as above.
+                hi = _mm512_fmadd_ps(wv, unsafe { load16(v) }, hi);
+            }
+        }
+        let (d0, d1) = dst.split_at_mut(dst.len().min(NR));
+        // SAFETY: as above.
+        unsafe {
+            store16(lo, d0);
+            store16(hi, d1);
+        }
+    }
+}
