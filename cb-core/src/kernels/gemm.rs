@@ -139,7 +139,10 @@ pub fn gemm_bias_at(
     Ok(())
 }
 
-/// Four rows of `A` against every panel.
+/// Four rows of `A` against every panel. Always inlined: out of line (as
+/// the compiler chose once `gemm_bias_at` also dispatched to AVX-512) the
+/// portable Atari forward pass took 1.9x as long on x86-64.
+#[inline(always)]
 fn tile4(
     a: [(&[[u8; 4]], f32); MR],
     packed: &[[f32; NR]],
