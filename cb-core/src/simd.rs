@@ -11,11 +11,6 @@
 //! ulp of the sum of the magnitudes (the tests hold every level to the
 //! portable one and to the f64 reference).
 //!
-//! Where the CPU has AVX-512F, [`Level::Avx512`] runs the GEMM's register
-//! tiles on 16-lane registers, two packed panels at a time (a 4 x 32 tile);
-//! the same multiply-adds in the same order as the AVX2 tiles, so the same
-//! bits. Every other kernel runs as at [`Level::Avx2Fma`].
-//!
 //! The int8 kernels of [`crate::quant::QuantModel`] follow the same levels:
 //! at [`Level::Avx2Fma`] their multiply-accumulate loops use AVX2 integer
 //! instructions, and [`Level::Portable`] runs the scalar kernels (the
@@ -42,38 +37,30 @@ pub enum Level {
     /// x86-64 AVX2 with fused multiply-add: 8 f32 lanes per instruction
     /// (32 int8 lanes for the int8 kernels).
     Avx2Fma = 2,
-    /// x86-64 AVX-512F: the f32 GEMM tiles on 16-lane registers; every
-    /// other kernel as at [`Level::Avx2Fma`] (every AVX-512F CPU has AVX2
-    /// and FMA).
-    Avx512 = 3,
     /// aarch64 NEON with fused multiply-add: 4 f32 lanes per instruction
     /// (the f32 kernels only).
-    Neon = 4,
+    Neon = 3,
 }
 
 impl Level {
     /// Every level of this architecture, lowest first.
     #[cfg(target_arch = "aarch64")]
-    pub const ALL: &'static [Level] = &[Level::Portable, Level::Neon];
+    pub const ALL: [Level; 2] = [Level::Portable, Level::Neon];
     /// Every level of this architecture, lowest first.
-    #[cfg(target_arch = "x86_64")]
-    pub const ALL: &'static [Level] = &[Level::Portable, Level::Avx2Fma, Level::Avx512];
-    /// Every level of this architecture, lowest first.
-    #[cfg(not(any(target_arch = "aarch64", target_arch = "x86_64")))]
-    pub const ALL: &'static [Level] = &[Level::Portable];
+    #[cfg(not(target_arch = "aarch64"))]
+    pub const ALL: [Level; 2] = [Level::Portable, Level::Avx2Fma];
 
     /// Name for reports.
     pub fn name(self) -> &'static str {
         match self {
             Level::Portable => "portable",
             Level::Avx2Fma => "avx2+fma",
-            Level::Avx512 => "avx512f",
             Level::Neon => "neon",
         }
     }
 
     fn from_u8(v: u8) -> Option<Self> {
-        Self::ALL.iter().copied().find(|l| *l as u8 == v)
+        Self::ALL.into_iter().find(|l| *l as u8 == v)
     }
 }
 
@@ -112,16 +99,10 @@ pub fn cap(level: Option<Level>) -> Level {
     active()
 }
 
-/// Whether kernels asked for `level` take the AVX2 (+ FMA) path: it (or
-/// AVX-512F, which implies it) is asked for and this machine has it (always
-/// false off x86-64).
+/// Whether kernels asked for `level` take the AVX2 (+ FMA) path: it is asked
+/// for and this machine has it (always false off x86-64).
 pub(crate) fn avx2(level: Level) -> bool {
-    cfg!(target_arch = "x86_64") && level.min(detected()) >= Level::Avx2Fma
-}
-
-/// Whether the f32 GEMM asked for `level` takes its AVX-512F tiles.
-pub(crate) fn avx512(level: Level) -> bool {
-    cfg!(target_arch = "x86_64") && level.min(detected()) == Level::Avx512
+    level.min(detected()) == Level::Avx2Fma
 }
 
 /// Whether kernels asked for `level` take the NEON path: it is asked for
@@ -134,7 +115,7 @@ pub(crate) fn neon(level: Level) -> bool {
 /// benchmarks that compare them).
 pub fn supported() -> impl Iterator<Item = Level> {
     let d = detected();
-    Level::ALL.iter().copied().filter(move |&l| l <= d)
+    Level::ALL.into_iter().filter(move |&l| l <= d)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -155,15 +136,10 @@ fn detect() -> Level {
     }
     #[allow(unused_unsafe)]
     let leaf7 = unsafe { __cpuid_count(7, 0) };
-    if leaf7.ebx & (1 << 5) == 0 {
-        return Level::Portable;
-    }
-    // AVX-512F (leaf 7 EBX bit 16), with the opmask and the upper ZMM
-    // state enabled by the operating system (XCR0 bits 5, 6 and 7).
-    if leaf7.ebx & (1 << 16) != 0 && xcr0() & 0b1110_0000 == 0b1110_0000 {
-        Level::Avx512
-    } else {
+    if leaf7.ebx & (1 << 5) != 0 {
         Level::Avx2Fma
+    } else {
+        Level::Portable
     }
 }
 
@@ -203,12 +179,7 @@ mod tests {
             assert!(neon(Level::Neon) && !neon(Level::Portable) && !avx2(Level::Neon));
         }
         #[cfg(target_arch = "x86_64")]
-        {
-            assert!(!neon(Level::Neon) && !supported().any(|l| l == Level::Neon));
-            // AVX-512F implies the AVX2 kernels.
-            assert_eq!(avx2(Level::Avx512), detected() >= Level::Avx2Fma);
-            assert!(!avx512(Level::Avx2Fma));
-        }
+        assert!(!neon(Level::Neon) && !supported().any(|l| l == Level::Neon));
     }
 
     #[test]

@@ -50,7 +50,6 @@ pub fn gemm_bias_at(
     n: usize,
     out: &mut [f32],
 ) -> Result<()> {
-    let avx512 = crate::simd::avx512(level);
     let avx2 = crate::simd::avx2(level);
     let neon = crate::simd::neon(level);
     let a_len = m.checked_mul(k).ok_or(Error::SizeOverflow)?;
@@ -93,13 +92,7 @@ pub fn gemm_bias_at(
             for o in outs.iter_mut() {
                 *o = out_rows.next().ok_or(GEMM_ROWS)?;
             }
-            if avx512 {
-                // SAFETY: `avx512` holds only where the CPU has AVX-512F.
-                #[cfg(target_arch = "x86_64")]
-                unsafe {
-                    super::x86::tile4_avx512(block, packed, k, n, outs)
-                }
-            } else if avx2 {
+            if avx2 {
                 // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
                 #[cfg(target_arch = "x86_64")]
                 unsafe {
@@ -115,13 +108,7 @@ pub fn gemm_bias_at(
         } else {
             let (row, b) = rows.next().ok_or(GEMM_ROWS)?;
             let o = out_rows.next().ok_or(GEMM_ROWS)?;
-            if avx512 {
-                // SAFETY: as above.
-                #[cfg(target_arch = "x86_64")]
-                unsafe {
-                    super::x86::tile1_avx512(row, b, packed, k, o)
-                }
-            } else if avx2 {
+            if avx2 {
                 // SAFETY: as above.
                 #[cfg(target_arch = "x86_64")]
                 unsafe {
@@ -139,9 +126,10 @@ pub fn gemm_bias_at(
     Ok(())
 }
 
-/// Four rows of `A` against every panel. Always inlined: out of line (as
-/// the compiler chose once `gemm_bias_at` also dispatched to AVX-512) the
-/// portable Atari forward pass took 1.9x as long on x86-64.
+/// Four rows of `A` against every panel. Always inlined: the compiler's
+/// choice depends on the size of `gemm_bias_at` (a larger dispatcher once
+/// left it out of line, and the portable Atari pass took 1.9x as long on
+/// x86-64).
 #[inline(always)]
 fn tile4(
     a: [(&[[u8; 4]], f32); MR],
@@ -257,55 +245,6 @@ mod tests {
                     }
                 }
             }
-        }
-    }
-
-    /// The AVX-512 tiles make the AVX2 tiles' multiply-adds in the same
-    /// order: the same bits, on one, two, three and four panels, whole and
-    /// partial, with the 4-row tile and the leftover rows, and with scratch
-    /// longer than the panels used.
-    #[test]
-    #[cfg(target_arch = "x86_64")]
-    fn avx512_tiles_are_the_avx2_tiles_bit_for_bit() {
-        use crate::simd::Level;
-        if crate::simd::detected() < Level::Avx512 {
-            return;
-        }
-        extern crate std;
-        for &(m, k, n) in &[
-            (5usize, 9usize, 7usize),
-            (4, 33, 16),
-            (7, 20, 32),
-            (9, 64, 47),
-            (3, 17, 64),
-        ] {
-            let a: std::vec::Vec<u8> = (0..m * k)
-                .flat_map(|i| (i as f32 * 0.37).sin().to_le_bytes())
-                .collect();
-            let bias: std::vec::Vec<u8> = (0..m)
-                .flat_map(|i| (i as f32 * 0.5 - 2.0).to_le_bytes())
-                .collect();
-            let b: std::vec::Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
-            let mut packed = std::vec![[0.0f32; NR]; (n.div_ceil(NR) + 2) * k];
-            pack(&b, k, n, &mut packed);
-            let run = |level| {
-                let mut out = std::vec![0.0f32; m * n];
-                gemm_bias_at(
-                    level,
-                    F32Le::new(&a),
-                    F32Le::new(&bias),
-                    m,
-                    k,
-                    &packed,
-                    n,
-                    &mut out,
-                )
-                .unwrap();
-                out.iter()
-                    .map(|x| x.to_bits())
-                    .collect::<std::vec::Vec<_>>()
-            };
-            assert_eq!(run(Level::Avx512), run(Level::Avx2Fma), "({m}, {k}, {n})");
         }
     }
 

@@ -269,7 +269,4 @@ fn every_level_this_machine_has_is_tested() {
     if crate::simd::detected() == crate::simd::Level::Avx2Fma {
         assert_eq!(levels, 2);
     }
-    if crate::simd::detected() == crate::simd::Level::Avx512 {
-        assert_eq!(levels, 3);
-    }
 }
