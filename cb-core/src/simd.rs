@@ -100,15 +100,16 @@ pub fn cap(level: Option<Level>) -> Level {
 }
 
 /// Whether kernels asked for `level` take the AVX2 (+ FMA) path: it is asked
-/// for and this machine has it (always false off x86-64).
+/// for and this machine has it (always false off x86-64, where a cap of
+/// [`Level::Avx2Fma`] must not select a kernel that is not compiled in).
 pub(crate) fn avx2(level: Level) -> bool {
-    level.min(detected()) == Level::Avx2Fma
+    cfg!(target_arch = "x86_64") && level.min(detected()) == Level::Avx2Fma
 }
 
 /// Whether kernels asked for `level` take the NEON path: it is asked for
 /// and this is aarch64 (always false elsewhere).
 pub(crate) fn neon(level: Level) -> bool {
-    level.min(detected()) == Level::Neon
+    cfg!(target_arch = "aarch64") && level.min(detected()) == Level::Neon
 }
 
 /// The levels this machine can run, lowest first (for tests and
@@ -177,6 +178,9 @@ mod tests {
         {
             assert_eq!(detected(), Level::Neon);
             assert!(neon(Level::Neon) && !neon(Level::Portable) && !avx2(Level::Neon));
+            // A cap at a level of another architecture selects no kernel
+            // that is compiled out.
+            assert!(!avx2(Level::Avx2Fma) && !neon(Level::Avx2Fma));
         }
         #[cfg(target_arch = "x86_64")]
         assert!(!neon(Level::Neon) && !supported().any(|l| l == Level::Neon));

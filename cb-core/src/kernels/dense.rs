@@ -191,7 +191,10 @@ mod tests {
             c.copy_from_slice(&v.to_le_bytes());
         }
         let mut levels = 0;
-        for level in crate::simd::supported() {
+        // Every level, supported here or not (an unsupported one runs the
+        // portable loop).
+        use crate::simd::Level;
+        for level in [Level::Portable, Level::Avx2Fma, Level::Neon] {
             let mut out = [0.0f32; 70];
             forward_at(level, &x, F32Le::new(&wb), F32Le::new(&bb), &mut out).unwrap();
             for j in 0..n_out {

@@ -220,7 +220,10 @@ mod tests {
             le(&bias[..m], &mut bias_bytes);
             let mut packed = [[0.0f32; NR]; 64];
             pack(&b[..k * n], k, n, &mut packed);
-            for level in crate::simd::supported() {
+            // Every level, supported here or not: one this machine lacks
+            // must run the portable tiles, not nothing.
+            use crate::simd::Level;
+            for level in [Level::Portable, Level::Avx2Fma, Level::Neon] {
                 let mut out = [0.0f32; 512];
                 gemm_bias_at(
                     level,

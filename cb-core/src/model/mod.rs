@@ -141,9 +141,11 @@ impl<'a> Model<'a> {
     /// a compressor's bytes: 1.6 MB of the Atari one's 1.9 MB) are read from
     /// memory once per batch instead of once per observation.
     ///
-    /// Errors as [`Model::posterior`], and [`Error::InputLength`] if
-    /// `observations` is not `out.len()` observations long; the bonuses
-    /// written before an error are left in `out`.
+    /// Errors as [`Model::posterior`] on the compressor's outputs (a model's
+    /// policy and value heads, which `posterior` also runs and checks, are
+    /// not run here), and [`Error::InputLength`] if `observations` is not
+    /// `out.len()` observations long; after an error `out` may hold some of
+    /// the bonuses.
     pub fn bonuses<T>(&self, observations: &[T], scratch: &mut [f32], out: &mut [f32]) -> Result<()>
     where
         [T]: Observation,
