@@ -203,11 +203,8 @@ where
         .zip(sigmas.chunks_exact(k.max(1)))
         .zip(out.iter_mut())
     {
-        // The sum of [`infer_traced`], in the same order.
-        let mut bonus = 0.0f32;
-        for (&m, &a) in mu.iter().zip(pre) {
-            bonus += bonus::kl_term(m, a);
-        }
+        // The terms of [`infer_traced`]'s sum, in the same order.
+        let bonus = bonus::kl_bonus(mu, pre);
         if !bonus.is_finite() {
             return Err(Error::NonFiniteOutput);
         }
