@@ -165,10 +165,9 @@ fn conv2d_dsp(
     let out = out.get_mut(..outputs).ok_or(OUTPUT)?;
     let patch = col.get_mut(..k).ok_or(PATCH)?;
     let whole = k - k % 4;
+    // One position's expanded patch, or four positions' (`arm::dot_four`'s
+    // rows of `QUAD_WORDS`) where they fit.
     let mut expanded = [0u32; DSP_PATCH / 2];
-    // Four positions at a time where their expanded patches fit
-    // `arm::dot_four`'s buffer.
-    let mut quad_x = [[0u32; arm::QUAD_WORDS]; 4];
     let quads = whole / 2 <= arm::QUAD_WORDS;
     let mut tails = [[0i8; 3]; 4];
     let pad = zp as i8;
@@ -192,6 +191,11 @@ fn conv2d_dsp(
             let m = DSP_POSITIONS.min(plane - p0);
             let mut j = 0;
             while quads && j + 4 <= m {
+                let quad_x = expanded
+                    .as_chunks_mut::<{ arm::QUAD_WORDS }>()
+                    .0
+                    .first_chunk_mut::<4>()
+                    .ok_or(PATCH)?;
                 for (i, (xq, t)) in quad_x.iter_mut().zip(tails.iter_mut()).enumerate() {
                     let p = p0 + j + i;
                     gather(s, x, [p / ow, p % ow], pad, patch)?;
@@ -204,13 +208,10 @@ fn conv2d_dsp(
                     .chunks_exact(k)
                     .zip(sums.chunks_exact_mut(DSP_POSITIONS))
                 {
-                    let d = arm::dot_four(row, &quad_x, whole / 4);
-                    let tail = row.get(whole..).unwrap_or(&[]);
+                    let d = arm::dot_four(row, quad_x, whole / 4);
                     let acc = acc.get_mut(j..j + 4).ok_or(BIAS)?;
                     for ((a, d), t) in acc.iter_mut().zip(d).zip(&tails) {
-                        *a = tail.iter().zip(t).fold(d, |a, (&w, &v)| {
-                            a.wrapping_add(i32::from(w as i8) * (i32::from(v) - zp))
-                        });
+                        *a = d.wrapping_add(tail_dot(row, whole, t, zp));
                     }
                 }
                 j += 4;
@@ -222,15 +223,7 @@ fn conv2d_dsp(
                 arm::expand(patch, zp, xq);
                 let xq = &*xq;
                 let tail = patch.get(whole..).unwrap_or(&[]);
-                let tail_dot = |row: &[u8]| {
-                    row.get(whole..)
-                        .unwrap_or(&[])
-                        .iter()
-                        .zip(tail)
-                        .fold(0i32, |a, (&w, &v)| {
-                            a.wrapping_add(i32::from(w as i8) * (i32::from(v) - zp))
-                        })
-                };
+                let tail_dot = |row: &[u8]| tail_dot(row, whole, tail, zp);
                 let mut pairs = rows.chunks_exact(2 * k);
                 let mut accs = sums.chunks_exact_mut(2 * DSP_POSITIONS);
                 for (two, a) in pairs.by_ref().zip(accs.by_ref()) {
@@ -263,6 +256,21 @@ fn conv2d_dsp(
         c0 += n;
     }
     Ok(())
+}
+
+/// `sum_i w[i] * (x[i] - zp)` over the taps of `row` from `whole` on (the
+/// `k mod 4` that the DSP dot products leave) and the patch's values there,
+/// `tail`, wrapping.
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+#[inline(always)]
+fn tail_dot(row: &[u8], whole: usize, tail: &[i8], zp: i32) -> i32 {
+    row.get(whole..)
+        .unwrap_or(&[])
+        .iter()
+        .zip(tail)
+        .fold(0i32, |a, (&w, &v)| {
+            a.wrapping_add(i32::from(w as i8) * (i32::from(v) - zp))
+        })
 }
 
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
