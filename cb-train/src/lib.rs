@@ -7,6 +7,7 @@
 //! Hunt ([`rl`]).
 #![deny(missing_docs)]
 
+pub mod activation;
 pub mod atomic_dir;
 pub mod bench;
 pub mod checkpoint;

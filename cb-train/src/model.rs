@@ -275,7 +275,7 @@ fn apply4(a: Activation, x: Tensor<4>) -> Tensor<4> {
     match a {
         Activation::Identity => x,
         Activation::Relu => activation::relu(x),
-        Activation::LeakyRelu { slope } => activation::leaky_relu(x, f64::from(slope)),
+        Activation::LeakyRelu { slope } => crate::activation::leaky_relu(x, slope),
     }
 }
 
@@ -283,6 +283,6 @@ fn apply2(a: Activation, x: Tensor<2>) -> Tensor<2> {
     match a {
         Activation::Identity => x,
         Activation::Relu => activation::relu(x),
-        Activation::LeakyRelu { slope } => activation::leaky_relu(x, f64::from(slope)),
+        Activation::LeakyRelu { slope } => crate::activation::leaky_relu(x, slope),
     }
 }
