@@ -3,7 +3,8 @@
 //! int8 models are quantised from the same random f32 models with 64
 //! calibration observations. Both precisions run at the kernel level
 //! `cb_core::simd::active()` picks; `int8_scalar_bonus_f32` is the int8 pass
-//! with the scalar (portable) kernels, for comparison.
+//! with the scalar (portable) kernels, for comparison, and on a CPU with
+//! AVX-512 VNNI `int8_avx2_bonus_f32` the int8 pass capped at AVX2.
 //!
 //! `cargo bench -p cb-core --bench int8`
 
@@ -78,6 +79,19 @@ fn int8_vs_f32(c: &mut Criterion) {
             });
             simd::cap(None);
         });
+        if simd::detected() > Level::Avx2Fma {
+            group.bench_function(BenchmarkId::new("int8_avx2_bonus_f32", name), |b| {
+                simd::cap(Some(Level::Avx2Fma));
+                b.iter(|| {
+                    black_box(
+                        qmodel
+                            .bonus_f32(black_box(&obs[..]), &mut qs)
+                            .expect("int8"),
+                    )
+                });
+                simd::cap(None);
+            });
+        }
         group.bench_function(BenchmarkId::new("int8_bonus_fixed", name), |b| {
             b.iter(|| {
                 black_box(

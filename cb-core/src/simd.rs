@@ -13,8 +13,10 @@
 //!
 //! The int8 kernels of [`crate::quant::QuantModel`] follow the same levels:
 //! at [`Level::Avx2Fma`] their multiply-accumulate loops use AVX2 integer
-//! instructions, and [`Level::Portable`] runs the scalar kernels (the
-//! Cortex-M firmware's, and the oracle). Integer sums do not depend on their
+//! instructions, at [`Level::Avx2Vnni`] (AVX2 plus AVX-512 VNNI) the
+//! convolutions use `vpdpbusd` and a vector output stage, and
+//! [`Level::Portable`] runs the scalar kernels (the Cortex-M firmware's,
+//! and the oracle). Integer sums do not depend on their
 //! order, and the requantisation is the same scalar code at every level, so
 //! int8 outputs are bit-identical across levels (the tests check it).
 //!
@@ -40,6 +42,12 @@ pub enum Level {
     /// aarch64 NEON with fused multiply-add: 4 f32 lanes per instruction
     /// (the f32 kernels only).
     Neon = 3,
+    /// [`Level::Avx2Fma`] plus AVX-512 VNNI on 256-bit registers
+    /// (`vpdpbusd`, with AVX512VL: Cascade Lake, Ice Lake, Sapphire Rapids,
+    /// Zen 4 and later): the int8 convolution sums four byte products per
+    /// int32 lane in one instruction. The f32 kernels run their AVX2 + FMA
+    /// code at this level.
+    Avx2Vnni = 4,
 }
 
 impl Level {
@@ -47,8 +55,11 @@ impl Level {
     #[cfg(target_arch = "aarch64")]
     pub const ALL: [Level; 2] = [Level::Portable, Level::Neon];
     /// Every level of this architecture, lowest first.
-    #[cfg(not(target_arch = "aarch64"))]
-    pub const ALL: [Level; 2] = [Level::Portable, Level::Avx2Fma];
+    #[cfg(target_arch = "x86_64")]
+    pub const ALL: [Level; 3] = [Level::Portable, Level::Avx2Fma, Level::Avx2Vnni];
+    /// Every level of this architecture, lowest first.
+    #[cfg(not(any(target_arch = "aarch64", target_arch = "x86_64")))]
+    pub const ALL: [Level; 1] = [Level::Portable];
 
     /// Name for reports.
     pub fn name(self) -> &'static str {
@@ -56,6 +67,7 @@ impl Level {
             Level::Portable => "portable",
             Level::Avx2Fma => "avx2+fma",
             Level::Neon => "neon",
+            Level::Avx2Vnni => "avx2+vnni",
         }
     }
 
@@ -103,7 +115,15 @@ pub fn cap(level: Option<Level>) -> Level {
 /// for and this machine has it (always false off x86-64, where a cap of
 /// [`Level::Avx2Fma`] must not select a kernel that is not compiled in).
 pub(crate) fn avx2(level: Level) -> bool {
-    cfg!(target_arch = "x86_64") && level.min(detected()) == Level::Avx2Fma
+    cfg!(target_arch = "x86_64")
+        && matches!(level.min(detected()), Level::Avx2Fma | Level::Avx2Vnni)
+}
+
+/// Whether int8 kernels asked for `level` take the AVX-512 VNNI dot
+/// products ([`Level::Avx2Vnni`]): it is asked for and this machine has it.
+#[cfg(target_arch = "x86_64")]
+pub(crate) fn vnni(level: Level) -> bool {
+    level.min(detected()) == Level::Avx2Vnni
 }
 
 /// Whether kernels asked for `level` take the NEON path: it is asked for
@@ -137,10 +157,18 @@ fn detect() -> Level {
     }
     #[allow(unused_unsafe)]
     let leaf7 = unsafe { __cpuid_count(7, 0) };
-    if leaf7.ebx & (1 << 5) != 0 {
-        Level::Avx2Fma
+    if leaf7.ebx & (1 << 5) == 0 {
+        return Level::Portable;
+    }
+    // AVX512F (EBX bit 16), AVX512VL (EBX bit 31) and AVX512_VNNI (ECX bit
+    // 11), with the operating system saving the opmask and ZMM state (XCR0
+    // bits 5, 6 and 7) that every EVEX-encoded instruction needs.
+    let avx512 = leaf7.ebx & (1 << 16) != 0 && leaf7.ebx & (1 << 31) != 0;
+    let vnni = leaf7.ecx & (1 << 11) != 0;
+    if avx512 && vnni && xcr0() & 0b1110_0000 == 0b1110_0000 {
+        Level::Avx2Vnni
     } else {
-        Level::Portable
+        Level::Avx2Fma
     }
 }
 

@@ -8,6 +8,9 @@
 //! Both give the same int32 accumulators, so the same int8 outputs.
 
 use super::requant::requant;
+
+#[cfg(target_arch = "x86_64")]
+mod vnni;
 use crate::error::{Error, Result};
 use crate::kernels::conv2d::Conv2dShape;
 use crate::quant::linear::QLinear;
@@ -102,6 +105,10 @@ pub(crate) fn conv2d_at(
     col: &mut [i8],
     out: &mut [i8],
 ) -> Result<()> {
+    #[cfg(target_arch = "x86_64")]
+    if crate::simd::vnni(level) {
+        return vnni::conv2d_vnni(s, lin, input, col, out);
+    }
     #[cfg(target_arch = "x86_64")]
     if crate::simd::avx2(level) {
         return conv2d_avx2(s, lin, input, col, out);
@@ -350,14 +357,60 @@ fn checked<'a>(s: &Conv2dShape, lin: &QLinear<'a>, input: &'a [i8]) -> Result<Ch
 
 /// Channel `c0 + c`'s weight sum in `sums[c]` to `bias - zp * sum`
 /// (wrapping): the part of `sum_i w[i] * (x[i] - zp)` that does not depend
-/// on the input, once per call.
+/// on the input, once per call (`zp` is the input zero point, plus the
+/// offset a kernel adds to the input).
 #[cfg(target_arch = "x86_64")]
-fn fold_bias(lin: &QLinear<'_>, c0: usize, sums: &mut [i32]) -> Result<()> {
+fn fold_bias(lin: &QLinear<'_>, c0: usize, sums: &mut [i32], zp: i32) -> Result<()> {
     for (c, b) in sums.iter_mut().enumerate() {
         let bias = lin.bias.get(c0 + c).ok_or(Error::KernelLength {
             what: "int8 conv2d bias",
         })?;
-        *b = bias.wrapping_sub(lin.in_zp.wrapping_mul(*b));
+        *b = bias.wrapping_sub(zp.wrapping_mul(*b));
+    }
+    Ok(())
+}
+
+/// Requantise the accumulators of positions `p0..p0 + m` (`acc[j * GROUP +
+/// c]`: position `p0 + j`, channel `c`) into `outs` (`plane` outputs per
+/// channel), with channel `c`'s folded bias `base[c]` and rescale `rq[c]`:
+/// a channel at a time, so that its rescale stays in registers.
+#[cfg(target_arch = "x86_64")]
+#[allow(clippy::too_many_arguments)]
+fn requantise_block(
+    lin: &QLinear<'_>,
+    base: &[i32],
+    rq: &[crate::blob::Requant],
+    acc: &[i32; GROUP * POSITIONS],
+    outs: &mut [i8],
+    plane: usize,
+    p0: usize,
+    m: usize,
+) -> Result<()> {
+    use super::requant::{clamp_int8, rescale};
+    for (c, ((&b, &r), dst)) in base
+        .iter()
+        .zip(rq.iter())
+        .zip(outs.chunks_exact_mut(plane))
+        .enumerate()
+    {
+        let dst = dst.get_mut(p0..p0 + m).ok_or(OUTPUT)?;
+        let mut v = [0i32; POSITIONS];
+        let accs = acc.iter().skip(c).step_by(GROUP);
+        if r.shift <= 0 && r.multiplier != i32::MIN {
+            // The same loop; in this branch the compiler knows the
+            // rescale's left shift is 0 and drops its cases for a
+            // left shift and for `multiplier == i32::MIN`.
+            for (v, a) in v.iter_mut().zip(accs) {
+                *v = rescale(b.wrapping_add(*a), r, lin.out_zp);
+            }
+        } else {
+            for (v, a) in v.iter_mut().zip(accs) {
+                *v = rescale(b.wrapping_add(*a), r, lin.out_zp);
+            }
+        }
+        for (o, &v) in dst.iter_mut().zip(&v) {
+            *o = clamp_int8(v);
+        }
     }
     Ok(())
 }
@@ -379,7 +432,6 @@ fn conv2d_avx2(
     col: &mut [i8],
     out: &mut [i8],
 ) -> Result<()> {
-    use super::requant::{clamp_int8, rescale};
     use super::x86;
     let Checked {
         ow,
@@ -423,7 +475,7 @@ fn conv2d_avx2(
         if unsafe { x86::row_sums(rows, k, base) } {
             return conv2d(s, lin, input, col, out);
         }
-        fold_bias(lin, c0, base)?;
+        fold_bias(lin, c0, base, lin.in_zp)?;
         for (c, r) in rq.iter_mut().enumerate() {
             *r = super::requant::params(lin, c0 + c)?;
         }
@@ -449,31 +501,7 @@ fn conv2d_avx2(
                     unsafe { x86::dot_rows(patch, rows, k, a) };
                 }
             }
-            for (c, ((&b, &r), dst)) in base
-                .iter()
-                .zip(rq.iter())
-                .zip(outs.chunks_exact_mut(plane))
-                .enumerate()
-            {
-                let dst = dst.get_mut(p0..p0 + m).ok_or(OUTPUT)?;
-                let mut v = [0i32; POSITIONS];
-                let accs = acc.iter().skip(c).step_by(GROUP);
-                if r.shift <= 0 && r.multiplier != i32::MIN {
-                    // The same loop; in this branch the compiler knows the
-                    // rescale's left shift is 0 and drops its cases for a
-                    // left shift and for `multiplier == i32::MIN`.
-                    for (v, a) in v.iter_mut().zip(accs) {
-                        *v = rescale(b.wrapping_add(*a), r, lin.out_zp);
-                    }
-                } else {
-                    for (v, a) in v.iter_mut().zip(accs) {
-                        *v = rescale(b.wrapping_add(*a), r, lin.out_zp);
-                    }
-                }
-                for (o, &v) in dst.iter_mut().zip(&v) {
-                    *o = clamp_int8(v);
-                }
-            }
+            requantise_block(lin, base, rq, &acc, outs, plane, p0, m)?;
             p0 += m;
         }
         c0 += n;

@@ -263,10 +263,15 @@ fn a_weight_of_minus_128_still_matches_the_scalar_kernel() {
 
 #[test]
 fn every_level_this_machine_has_is_tested() {
-    // On an AVX2 machine the tests above compare two levels, not one.
-    let levels = crate::simd::supported().count();
-    assert!(levels >= 1);
-    if crate::simd::detected() == crate::simd::Level::Avx2Fma {
-        assert_eq!(levels, 2);
-    }
+    // On an AVX2 machine the tests above compare two levels, not one, and
+    // on one with AVX-512 VNNI three.
+    use crate::simd::Level;
+    let levels: std::vec::Vec<Level> = crate::simd::supported().collect();
+    let want: &[Level] = match crate::simd::detected() {
+        Level::Avx2Vnni => &[Level::Portable, Level::Avx2Fma, Level::Avx2Vnni],
+        Level::Avx2Fma => &[Level::Portable, Level::Avx2Fma],
+        Level::Neon => &[Level::Portable, Level::Neon],
+        Level::Portable => &[Level::Portable],
+    };
+    assert_eq!(levels, want);
 }

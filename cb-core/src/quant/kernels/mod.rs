@@ -10,13 +10,16 @@
 //! The conv and dense kernels have a scalar version (`conv2d`, `dense`: the
 //! oracle of the others), AVX2 multiply-accumulate loops (`x86.rs`) that
 //! `conv2d_at` and `dense_at` pick at run time through [`crate::simd`],
-//! exactly as the f32 kernels do, and, with the `dsp` feature on an ARM
-//! target, SXTB16 / SMLAD loops (`arm.rs`, what the Cortex-M4 firmware
-//! runs) that `conv2d_at` and `dense_at` use at every level. The
-//! SIMD loops compute the same int32 accumulators (integer sums modulo 2^32,
-//! whatever their order) and hand them to the same scalar requantisation,
-//! so every level gives the same int8 outputs, bit for bit (`levels.rs`
-//! checks this on random layers).
+//! exactly as the f32 kernels do, an AVX-512 VNNI convolution
+//! (`conv2d/vnni.rs` on `x86_vnni.rs`, four positions against four channels
+//! per block) with an AVX2 output stage (`x86_requant.rs`), and, with the
+//! `dsp` feature on an ARM target, SXTB16 / SMLAD loops (`arm.rs`, what the
+//! Cortex-M4 firmware runs) that `conv2d_at` and `dense_at` use at every
+//! level. The SIMD loops compute the same int32 accumulators (integer sums
+//! modulo 2^32, whatever their order), and the output stages compute
+//! TFLM's requantisation, so every level gives the same int8 outputs, bit
+//! for bit (`levels.rs` checks this on random layers, `x86_requant.rs` the
+//! vector output stage on every edge case).
 
 mod activation;
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
@@ -30,6 +33,10 @@ mod requant;
 mod testing;
 #[cfg(target_arch = "x86_64")]
 mod x86;
+#[cfg(target_arch = "x86_64")]
+mod x86_requant;
+#[cfg(target_arch = "x86_64")]
+mod x86_vnni;
 
 pub(crate) use activation::{leaky_relu_at, relu};
 pub(crate) use conv2d::conv2d_at;
