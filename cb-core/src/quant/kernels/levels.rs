@@ -192,6 +192,29 @@ fn random_conv_layers_are_bit_identical_at_every_level() {
 }
 
 #[test]
+fn patches_past_the_vnni_buffer_and_odd_channel_counts_match() {
+    // k = 37 * 6 * 5 = 1110 > 1024 (the VNNI path hands it to the AVX2
+    // one), then 1024 exactly, with 5 and 7 output channels (partial
+    // blocks of four) and 12 and 16 positions.
+    let mut rng = StdRng::seed_from_u64(77);
+    for (in_c, kernel, out_c) in [(37, [6, 5], 5), (64, [4, 4], 7)] {
+        let s = Conv2dShape {
+            in_c,
+            in_h: 8,
+            in_w: 7,
+            out_c,
+            kernel,
+            stride: [2, 1],
+            padding: [1, 0],
+        };
+        let k = s.patch_len().unwrap();
+        let l = layer(&mut rng, out_c * k, out_c, false);
+        let x = int8s(&mut rng, s.in_c * s.in_h * s.in_w, -128);
+        check_conv(&s, &l, &x, &format!("k {k}"));
+    }
+}
+
+#[test]
 fn random_dense_layers_are_bit_identical_at_every_level() {
     let mut rng = StdRng::seed_from_u64(1313);
     for case in 0..400 {
