@@ -195,7 +195,7 @@ fn random_conv_layers_are_bit_identical_at_every_level() {
 fn patches_past_the_vnni_buffer_and_odd_channel_counts_match() {
     // k = 37 * 6 * 5 = 1110 > 1024 (the VNNI path hands it to the AVX2
     // one), then 1024 exactly, with 5 and 7 output channels (partial
-    // blocks of four) and 12 and 16 positions.
+    // blocks of four) and 9 and 16 positions.
     let mut rng = StdRng::seed_from_u64(77);
     for (in_c, kernel, out_c) in [(37, [6, 5], 5), (64, [4, 4], 7)] {
         let s = Conv2dShape {
