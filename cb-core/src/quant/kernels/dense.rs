@@ -73,6 +73,10 @@ pub(crate) fn dense_at(
     out: &mut [i8],
 ) -> Result<()> {
     #[cfg(target_arch = "x86_64")]
+    if crate::simd::vnni(level) {
+        return dense_vnni(lin, input, outputs, out);
+    }
+    #[cfg(target_arch = "x86_64")]
     if crate::simd::avx2(level) && (-128..=127).contains(&lin.in_zp) {
         return dense_avx2(lin, input, outputs, out);
     }
@@ -180,6 +184,53 @@ fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -
                 block::<1>(lin, input, w, o0, out)
             }
         }?;
+    }
+    Ok(())
+}
+
+/// [`dense`] with AVX-512 VNNI sums ([`super::x86_vnni::dense_block`]: 32
+/// outputs per pass over the inputs), `sum_i w[i] * (x[i] - zp) = sum_i
+/// w[i] * (x[i] + 128) - (128 + zp) * sum_i w[i]` (modulo 2^32), then the
+/// bias and the requantisation per output as in [`dense`]. Only for a CPU
+/// with AVX2, AVX-512F, AVX-512VL and AVX-512 VNNI; any weight and zero
+/// point.
+#[cfg(target_arch = "x86_64")]
+fn dense_vnni(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
+    use super::x86_vnni::{DENSE_OUTPUTS, dense_block};
+    let needed = input
+        .len()
+        .checked_mul(outputs)
+        .ok_or(Error::SizeOverflow)?;
+    let w = lin.weight.get(..needed).ok_or(Error::KernelLength {
+        what: "int8 dense weight",
+    })?;
+    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
+        what: "int8 dense output",
+    })?;
+    let offset = lin.in_zp.wrapping_add(128);
+    for (block, dst) in out.chunks_mut(DENSE_OUTPUTS).enumerate() {
+        let o0 = block * DENSE_OUTPUTS;
+        // SAFETY: `dense_at` calls this only where the CPU has AVX2,
+        // AVX-512F, AVX-512VL and AVX-512 VNNI.
+        let (products, sums) = unsafe { dense_block(input, w, outputs, o0) };
+        let mut v = [0i32; DENSE_OUTPUTS];
+        for (j, ((v, &p), &s)) in v
+            .iter_mut()
+            .zip(&products)
+            .zip(&sums)
+            .enumerate()
+            .take(dst.len())
+        {
+            let b = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
+                what: "int8 dense bias",
+            })?;
+            let r = super::requant::params(lin, o0 + j)?;
+            let acc = b.wrapping_add(p).wrapping_sub(offset.wrapping_mul(s));
+            *v = super::requant::rescale(acc, r, lin.out_zp);
+        }
+        for (o, &v) in dst.iter_mut().zip(&v) {
+            *o = super::requant::clamp_int8(v);
+        }
     }
     Ok(())
 }

@@ -1,7 +1,8 @@
-//! The AVX-512 VNNI multiply-accumulate block of the int8 convolution
-//! ([`crate::simd::Level::Avx2Vnni`]): four output positions against four
-//! output channels, so that every weight load feeds four `vpdpbusd` and
-//! every patch load four.
+//! The AVX-512 VNNI multiply-accumulate blocks of the int8 kernels
+//! ([`crate::simd::Level::Avx2Vnni`]): for the convolution, four output
+//! positions against four output channels, so that every weight load feeds
+//! four `vpdpbusd` and every patch load four ([`dot_block`]); for the dense
+//! layers, 32 outputs over four inputs at a time ([`dense_block`]).
 //!
 //! # Exactness
 //!
@@ -18,7 +19,9 @@
 
 use core::arch::x86_64::{
     __m256i, _mm_add_epi32, _mm_storeu_si128, _mm256_castsi256_si128, _mm256_dpbusd_epi32,
-    _mm256_extracti128_si256, _mm256_hadd_epi32, _mm256_loadu_si256, _mm256_setzero_si256,
+    _mm256_extracti128_si256, _mm256_hadd_epi32, _mm256_loadu_si256, _mm256_set1_epi8,
+    _mm256_set1_epi32, _mm256_setzero_si256, _mm256_storeu_si256, _mm256_unpackhi_epi8,
+    _mm256_unpackhi_epi16, _mm256_unpacklo_epi8, _mm256_unpacklo_epi16,
 };
 
 /// Bytes per register.
@@ -85,4 +88,139 @@ pub(super) unsafe fn dot_block(u: [&[u8]; BLOCK], w: [&[u8]; BLOCK]) -> [[i32; B
         *o = sum4(a);
     }
     out
+}
+
+/// Outputs per [`dense_block`].
+pub(super) const DENSE_OUTPUTS: usize = 32;
+
+/// A weight row's 32 bytes from `at`, or zeros past the end of `w` (or
+/// for a row past the inputs, `at == None`).
+#[inline(always)]
+fn weight_row(w: &[u8], at: Option<usize>) -> [u8; LANES] {
+    let mut row = [0u8; LANES];
+    if let Some(src) = at.and_then(|a| w.get(a..)) {
+        for (d, &s) in row.iter_mut().zip(src) {
+            *d = s;
+        }
+    }
+    row
+}
+
+/// Row `i`'s 32 weights from output `o0` on ([`weight_row`] past the end
+/// of `w` or for `i >= n`).
+#[inline(always)]
+fn load_weights(w: &[u8], n: usize, outputs: usize, o0: usize, i: usize) -> __m256i {
+    let at = i * outputs + o0;
+    match w.get(at..at + LANES).and_then(|r| r.first_chunk::<LANES>()) {
+        Some(r) if i < n => load(r),
+        _ => load(&weight_row(w, (i < n).then_some(at))),
+    }
+}
+
+/// For a dense layer with weights `w[i * outputs + o]` (burn's `[in, out]`)
+/// and input `x`: `(sum_i w[i][o] * (x[i] + 128), sum_i w[i][o])` (modulo
+/// 2^32) for the 32 outputs `o0..o0 + 32`. The caller takes `(128 + zp)`
+/// times the second from the first (see the module docs: the input offset
+/// to unsigned bytes). Four input rows at a time are interleaved into
+/// four-byte groups per output (two rounds of byte and word unpacks), then
+/// one `vpdpbusd` against the four inputs and one against ones per eight
+/// outputs. Lanes past the end of a row read the next row's weights (the
+/// caller ignores those outputs), or zeros past the end of `w`.
+///
+/// # Safety
+/// The CPU must support AVX2, AVX-512F, AVX-512VL and AVX-512 VNNI.
+#[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
+pub(super) unsafe fn dense_block(
+    x: &[i8],
+    w: &[u8],
+    outputs: usize,
+    o0: usize,
+) -> ([i32; DENSE_OUTPUTS], [i32; DENSE_OUTPUTS]) {
+    let z = _mm256_setzero_si256();
+    let ones = _mm256_set1_epi8(1);
+    let mut acc = [z; 4];
+    let mut sum = [z; 4];
+    let n = x.len();
+    let mut i = 0;
+    // Whole blocks of 32 outputs: every row slice from `o0` holds 32
+    // weights, and four inputs come as one word.
+    if o0 + DENSE_OUTPUTS <= outputs
+        && let Some(mut rows) = w.get(o0..).map(|r| r.chunks(outputs))
+    {
+        let (quads, _) = x.as_chunks::<4>();
+        for xq in quads {
+            let mut next = || rows.next().and_then(|r| r.first_chunk::<LANES>()).map(load);
+            let (Some(r0), Some(r1), Some(r2), Some(r3)) = (next(), next(), next(), next()) else {
+                break;
+            };
+            let quad = u32::from_le_bytes(xq.map(|v| v as u8)) ^ 0x8080_8080;
+            let u = _mm256_set1_epi32(quad as i32);
+            let (t0, t1) = (_mm256_unpacklo_epi8(r0, r1), _mm256_unpackhi_epi8(r0, r1));
+            let (t2, t3) = (_mm256_unpacklo_epi8(r2, r3), _mm256_unpackhi_epi8(r2, r3));
+            let q = [
+                _mm256_unpacklo_epi16(t0, t2),
+                _mm256_unpackhi_epi16(t0, t2),
+                _mm256_unpacklo_epi16(t1, t3),
+                _mm256_unpackhi_epi16(t1, t3),
+            ];
+            for ((a, s), q) in acc.iter_mut().zip(sum.iter_mut()).zip(q) {
+                *a = _mm256_dpbusd_epi32(*a, u, q);
+                *s = _mm256_dpbusd_epi32(*s, ones, q);
+            }
+            i += 4;
+        }
+    }
+    // The rest of the inputs (or every input of a partial block of
+    // outputs), row by row through bounds-checked copies.
+    let load_row = |i: usize| load_weights(w, n, outputs, o0, i);
+    while i < n {
+        let byte = |j: usize| u32::from(x.get(i + j).map_or(0, |&v| (v as u8) ^ 0x80));
+        let quad = byte(0) | byte(1) << 8 | byte(2) << 16 | byte(3) << 24;
+        let u = _mm256_set1_epi32(quad as i32);
+        let (r0, r1, r2, r3) = (
+            load_row(i),
+            load_row(i + 1),
+            load_row(i + 2),
+            load_row(i + 3),
+        );
+        let (t0, t1) = (_mm256_unpacklo_epi8(r0, r1), _mm256_unpackhi_epi8(r0, r1));
+        let (t2, t3) = (_mm256_unpacklo_epi8(r2, r3), _mm256_unpackhi_epi8(r2, r3));
+        let q = [
+            _mm256_unpacklo_epi16(t0, t2),
+            _mm256_unpackhi_epi16(t0, t2),
+            _mm256_unpacklo_epi16(t1, t3),
+            _mm256_unpackhi_epi16(t1, t3),
+        ];
+        for ((a, s), q) in acc.iter_mut().zip(sum.iter_mut()).zip(q) {
+            *a = _mm256_dpbusd_epi32(*a, u, q);
+            *s = _mm256_dpbusd_epi32(*s, ones, q);
+        }
+        i += 4;
+    }
+    // Register `j` holds outputs 4j..4j + 4 in its low half and 16 + 4j..
+    // in its high half.
+    let mut products = [0i32; DENSE_OUTPUTS];
+    let mut sums = [0i32; DENSE_OUTPUTS];
+    for (j, (a, s)) in acc.iter().zip(&sum).enumerate() {
+        let (mut av, mut sv) = ([0i32; 8], [0i32; 8]);
+        // SAFETY: both hold exactly 32 bytes; the stores are unaligned.
+        unsafe {
+            _mm256_storeu_si256(av.as_mut_ptr().cast(), *a);
+            _mm256_storeu_si256(sv.as_mut_ptr().cast(), *s);
+        }
+        for l in 0..4 {
+            for (half, base) in [(0, 4 * j), (4, 16 + 4 * j)] {
+                if let (Some(p), Some(q), Some(&a), Some(&s)) = (
+                    products.get_mut(base + l),
+                    sums.get_mut(base + l),
+                    av.get(half + l),
+                    sv.get(half + l),
+                ) {
+                    *p = a;
+                    *q = s;
+                }
+            }
+        }
+    }
+    (products, sums)
 }
