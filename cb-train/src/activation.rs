@@ -13,7 +13,8 @@ use burn::tensor::activation;
 /// burn's autodiff builds leaky ReLU from a comparison and `mask_where`,
 /// whose forward and backward on burn-flex walk strided tensors element by
 /// element; on the static experiment's compressor that was about a quarter
-/// of a training step, and this form makes the step 1.35x faster
+/// of a training step, and this form makes the step about 1.35x faster (a
+/// cell of the experiment 1.2x)
 /// (`docs/results/cb-train-trainer.md`).
 pub fn leaky_relu<const D: usize>(x: Tensor<D>, slope: f32) -> Tensor<D> {
     activation::relu(x.clone()) - activation::relu(x.neg()).mul_scalar(slope)

@@ -364,8 +364,10 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
         cfg.simhash.cell,
         cfg.simhash.bins
     );
-    md.push_str("## Table 1: Signal-to-Distraction Ratio\n\n");
-    md.push_str(
+    // Table 1 only where Fig. 4 ran (a Fig. 3-only run has no distraction).
+    if !cfg.distractions.is_empty() {
+        md.push_str("## Table 1: Signal-to-Distraction Ratio\n\n");
+        md.push_str(
         "SDR = S / D with S the standard deviation over p_t of the row means and D the mean over \
          p_t of the standard deviation over p_d (see `cb-train/src/novelty/sdr.rs`), signed: \
          positive when the row means fall as the target becomes common, negative when they \
@@ -375,8 +377,9 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
          reference for the ordering, not for the values. `table1.csv` gives S / mean of \
          the map: the SDR is scale-free, so a nearly constant map (S / mean near 0) can still \
          score high.\n\n",
-    );
-    md.push_str(&table1_markdown(cfg, s));
+        );
+        md.push_str(&table1_markdown(cfg, s));
+    }
     md.push_str(&fig3_markdown(cfg, s));
     if !s.heldout.is_empty() {
         let _ = writeln!(
