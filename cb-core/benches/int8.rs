@@ -79,7 +79,7 @@ fn int8_vs_f32(c: &mut Criterion) {
             });
             simd::cap(None);
         });
-        if simd::detected() > Level::Avx2Fma {
+        if simd::detected() == Level::Avx2Vnni {
             group.bench_function(BenchmarkId::new("int8_avx2_bonus_f32", name), |b| {
                 simd::cap(Some(Level::Avx2Fma));
                 b.iter(|| {

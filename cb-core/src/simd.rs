@@ -14,11 +14,12 @@
 //! The int8 kernels of [`crate::quant::QuantModel`] follow the same levels:
 //! at [`Level::Avx2Fma`] their multiply-accumulate loops use AVX2 integer
 //! instructions, at [`Level::Avx2Vnni`] (AVX2 plus AVX-512 VNNI) the
-//! convolutions use `vpdpbusd` and a vector output stage, and
-//! [`Level::Portable`] runs the scalar kernels (the Cortex-M firmware's,
-//! and the oracle). Integer sums do not depend on their
-//! order, and the requantisation is the same scalar code at every level, so
-//! int8 outputs are bit-identical across levels (the tests check it).
+//! convolutions and dense layers use `vpdpbusd` and the convolutions a
+//! vector output stage, and [`Level::Portable`] runs the scalar kernels
+//! (the Cortex-M firmware's, and the oracle). Integer sums do not depend on
+//! their order, and every output stage computes TFLM's requantisation
+//! exactly, so int8 outputs are bit-identical across levels (the tests
+//! check it).
 //!
 //! On aarch64, NEON (Advanced SIMD) is part of the architecture, so
 //! [`Level::Neon`] is always available there: the f32 GEMM tiles and dense
@@ -44,9 +45,9 @@ pub enum Level {
     Neon = 3,
     /// [`Level::Avx2Fma`] plus AVX-512 VNNI on 256-bit registers
     /// (`vpdpbusd`, with AVX512VL: Cascade Lake, Ice Lake, Sapphire Rapids,
-    /// Zen 4 and later): the int8 convolution sums four byte products per
-    /// int32 lane in one instruction. The f32 kernels run their AVX2 + FMA
-    /// code at this level.
+    /// Zen 4 and later): the int8 convolutions and dense layers sum four
+    /// byte products per int32 lane in one instruction. The f32 kernels run
+    /// their AVX2 + FMA code at this level.
     Avx2Vnni = 4,
 }
 

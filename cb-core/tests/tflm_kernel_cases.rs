@@ -74,8 +74,9 @@
 //!
 //! Every case runs at every kernel level this machine supports
 //! ([`QuantModel::infer_quantised_at`] with each of
-//! `cb_core::simd::supported()`: the scalar kernels, then the AVX2 ones where
-//! the CPU has them), and every level must give the same bytes.
+//! `cb_core::simd::supported()`: the scalar kernels, then the AVX2 ones and
+//! the AVX-512 VNNI ones where the CPU has them), and every level must give
+//! the same bytes.
 //!
 //! # Ported: 18 TFLM test cases
 //!

@@ -3,9 +3,11 @@
 //!
 //! [`conv2d`] is the scalar kernel (the oracle of the others); [`conv2d_at`]
 //! runs the AVX2 dot products of [`super::x86`] instead where the level asks
-//! for them and the CPU has them, and with the `dsp` feature on ARM the
-//! SXTB16 / SMLAD ones of [`super::arm`] (what the Cortex-M4 firmware runs).
-//! Both give the same int32 accumulators, so the same int8 outputs.
+//! for them and the CPU has them, the AVX-512 VNNI blocks of `vnni.rs` (four
+//! positions against four channels) at [`Level::Avx2Vnni`], and with the
+//! `dsp` feature on ARM the SXTB16 / SMLAD ones of [`super::arm`] (what the
+//! Cortex-M4 firmware runs). All give the same int32 accumulators and the
+//! same int8 outputs.
 
 use super::requant::requant;
 

@@ -2,9 +2,10 @@
 //! layout.
 //!
 //! [`dense`] is the scalar kernel (the oracle); [`dense_at`] runs the AVX2
-//! loop of [`super::x86`] where the level asks for it and the CPU has it, and
-//! with the `dsp` feature on ARM the SMLAD loop of [`super::arm`] (the
-//! firmware's), with the same int32 accumulators.
+//! loop of [`super::x86`] or the AVX-512 VNNI one of [`super::x86_vnni`]
+//! where the level asks for it and the CPU has it, and with the `dsp`
+//! feature on ARM the SMLAD loop of [`super::arm`] (the firmware's), with
+//! the same int32 accumulators.
 
 use super::requant::requant;
 use crate::error::{Error, Result};

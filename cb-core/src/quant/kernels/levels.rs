@@ -195,9 +195,10 @@ fn random_conv_layers_are_bit_identical_at_every_level() {
 fn patches_past_the_vnni_buffer_and_odd_channel_counts_match() {
     // k = 37 * 6 * 5 = 1110 > 1024 (the VNNI path hands it to the AVX2
     // one), then 1024 exactly, with 5 and 7 output channels (partial
-    // blocks of four) and 9 and 16 positions.
+    // blocks of four) and 9 and 16 positions; and k = 1008, whose last rows
+    // run past the weights when read 1,024 bytes at a time (a padded copy).
     let mut rng = StdRng::seed_from_u64(77);
-    for (in_c, kernel, out_c) in [(37, [6, 5], 5), (64, [4, 4], 7)] {
+    for (in_c, kernel, out_c) in [(37, [6, 5], 5), (64, [4, 4], 7), (63, [4, 4], 6)] {
         let s = Conv2dShape {
             in_c,
             in_h: 8,
@@ -211,6 +212,39 @@ fn patches_past_the_vnni_buffer_and_odd_channel_counts_match() {
         let l = layer(&mut rng, out_c * k, out_c, false);
         let x = int8s(&mut rng, s.in_c * s.in_h * s.in_w, -128);
         check_conv(&s, &l, &x, &format!("k {k}"));
+    }
+}
+
+#[test]
+fn zero_points_outside_int8_and_minus_128_weights_match() {
+    // The scalar kernels take any int32 zero point (the VNNI dense path
+    // does too; the AVX2 one hands it to the scalar kernel), and the
+    // padding taps then hold the clamped zero point, not the zero point.
+    let mut rng = StdRng::seed_from_u64(99);
+    for (case, zp) in [128, 300, -1000, -129, 1 << 20].into_iter().enumerate() {
+        let s = Conv2dShape {
+            in_c: 3,
+            in_h: 9,
+            in_w: 8,
+            out_c: 9,
+            kernel: [3, 4],
+            stride: [1, 2],
+            padding: [2, 1],
+        };
+        let k = s.patch_len().unwrap();
+        let mut l = layer(&mut rng, s.out_c * k, s.out_c, true);
+        l.in_zp = zp;
+        let x = int8s(&mut rng, s.in_c * s.in_h * s.in_w, -128);
+        check_conv(&s, &l, &x, &format!("zp {zp}"));
+        let (inputs, outputs) = (37 + case, 70);
+        let mut d = layer(&mut rng, inputs * outputs, outputs, true);
+        d.in_zp = zp;
+        // -128 weights in the last input rows (the VNNI path's tail).
+        let last = d.weight.len() - 1;
+        d.weight[last] = 0x80;
+        d.weight[last - outputs] = 0x80;
+        let x = int8s(&mut rng, inputs, -128);
+        check_dense(inputs, outputs, &d, &x, &format!("zp {zp}"));
     }
 }
 

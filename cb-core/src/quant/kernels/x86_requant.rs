@@ -33,8 +33,8 @@ use crate::blob::Requant;
 /// Accumulators per register.
 pub(super) const LANES: usize = 8;
 
-/// `out[i] = clamp(MultiplyByQuantizedMultiplier(bias + acc[i], r) + out_zp,
-/// -2^16, 2^16)` (the caller clamps to int8), or `None` (nothing written)
+/// `out[i] = clamp(MultiplyByQuantizedMultiplier(bias + acc[i], r), -2^16,
+/// 2^16) + out_zp` (the caller clamps to int8), or `None` (nothing written)
 /// where this form does not apply: a left shift, an `i32::MIN`
 /// multiplier, or a zero point outside int8.
 ///
@@ -50,7 +50,7 @@ pub(super) unsafe fn rescale<const N: usize>(
     if r.shift > 0 || r.multiplier == i32::MIN || !(-128..=127).contains(&out_zp) {
         return None;
     }
-    let e = (-r.shift).clamp(0, 31);
+    let e = r.shift.saturating_neg().clamp(0, 31);
     let mask = ((1i64 << e) - 1) as i32;
     let count = _mm_cvtsi32_si128(e);
     let m = _mm256_set1_epi32(r.multiplier);
@@ -99,8 +99,12 @@ mod tests {
         // zero multiplier; biases and accumulators at and around every edge,
         // wrapping sums included.
         let scales = [
-            0.999, 0.5, 0.3, 1e-2, 3.7e-3, 1e-4, 6e-7, 1e-9, 4.2, 0.0, 0.75,
+            0.999, 0.5, 0.3, 1e-2, 3.7e-3, 1e-4, 6e-7, 1e-9, 4.2, 0.0, 0.75, 6e-10, 3e-10,
         ];
+        assert_eq!(
+            crate::quant::fixed::quantize_multiplier(3e-10).map(|r| r.shift),
+            Some(-31)
+        );
         let mut g = Int8s::new(9);
         let mut accs = vec![
             i32::MIN,
@@ -131,7 +135,7 @@ mod tests {
             .collect();
         for out_zp in [-128, -3, 0, 127, 300] {
             for bias in [0, -1000, 1 << 29, i32::MIN] {
-                let f = Fixture::new(&[], &[bias; 11], &scales, 0, out_zp);
+                let f = Fixture::new(&[], &[bias; 13], &scales, 0, out_zp);
                 let lin = f.lin();
                 for (c, &scale) in scales.iter().enumerate() {
                     let r = f.requant(c);

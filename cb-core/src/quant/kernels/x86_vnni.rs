@@ -14,8 +14,9 @@
 //! past the patch's end hold 0, so the weights a load takes there (the next
 //! row's, or zeros of a padded copy) add nothing.
 //!
-//! Every function here is `unsafe` only because it must not be called on a
-//! CPU without AVX2, AVX-512F, AVX-512VL and AVX-512 VNNI.
+//! The kernels ([`dot_block`], [`dense_block`]) are `unsafe` only because
+//! they must not be called on a CPU without AVX2, AVX-512F, AVX-512VL and
+//! AVX-512 VNNI; their helpers are inlined into them.
 
 use core::arch::x86_64::{
     __m256i, _mm_add_epi32, _mm_storeu_si128, _mm256_castsi256_si128, _mm256_dpbusd_epi32,
@@ -143,7 +144,8 @@ pub(super) unsafe fn dense_block(
     let n = x.len();
     let mut i = 0;
     // Whole blocks of 32 outputs: every row slice from `o0` holds 32
-    // weights, and four inputs come as one word.
+    // weights, and four inputs come as one word. (`outputs >= 32` here, so
+    // `chunks` gets a non-zero size.)
     if o0 + DENSE_OUTPUTS <= outputs
         && let Some(mut rows) = w.get(o0..).map(|r| r.chunks(outputs))
     {

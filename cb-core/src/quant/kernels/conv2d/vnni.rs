@@ -14,8 +14,8 @@ use crate::kernels::conv2d::Conv2dShape;
 use crate::quant::linear::QLinear;
 
 /// The longest patch this path takes (a longer one runs the AVX2 path):
-/// four patches and four padded weight rows of it live on the stack (8
-/// KiB).
+/// four patches, four padded weight rows and a zero row of it live on the
+/// stack (9 KiB, with the accumulators about 13.5 KiB).
 const MAX_PATCH: usize = 1024;
 
 /// Registers of accumulators per channel.
@@ -153,7 +153,8 @@ pub(super) fn conv2d_vnni(
                 let u = u.map(|p| p.get(..chunks).unwrap_or(&[]));
                 let mut c = 0;
                 while c < n {
-                    let mut w: [&[u8]; BLOCK] = [&zero[..chunks]; BLOCK];
+                    let zero = zero.get(..chunks).ok_or(PATCH)?;
+                    let mut w: [&[u8]; BLOCK] = [zero; BLOCK];
                     for (r, (w, pad_row)) in w.iter_mut().zip(padded.iter_mut()).enumerate() {
                         if c + r >= n {
                             break;
@@ -165,8 +166,11 @@ pub(super) fn conv2d_vnni(
                                 let row = rows.get(at..at + k).ok_or(Error::KernelLength {
                                     what: "int8 conv2d weight",
                                 })?;
-                                pad_row.fill(0);
-                                pad_row.get_mut(..k).ok_or(PATCH)?.copy_from_slice(row);
+                                let dst = pad_row.get_mut(..chunks).ok_or(PATCH)?;
+                                dst.fill(0);
+                                for (d, &v) in dst.iter_mut().zip(row) {
+                                    *d = v;
+                                }
                                 pad_row.get(..chunks).ok_or(PATCH)?
                             }
                         };
