@@ -11,7 +11,7 @@
 //! oracle of the others), AVX2 multiply-accumulate loops (`x86.rs`) that
 //! `conv2d_at` and `dense_at` pick at run time through [`crate::simd`],
 //! exactly as the f32 kernels do, an AVX-512 VNNI convolution
-//! (`conv2d/vnni.rs` on `x86_vnni.rs`, four positions against four channels
+//! (`conv2d_vnni.rs` on `x86_vnni.rs`, four positions against four channels
 //! per block) with an AVX2 output stage (`x86_requant.rs`), and, with the
 //! `dsp` feature on an ARM target, SXTB16 / SMLAD loops (`arm.rs`, what the
 //! Cortex-M4 firmware runs) that `conv2d_at` and `dense_at` use at every
@@ -25,9 +25,13 @@ mod activation;
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 mod arm;
 mod conv2d;
+#[cfg(target_arch = "x86_64")]
+mod conv2d_vnni;
 mod dense;
 #[cfg(test)]
 mod levels;
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+mod patch;
 mod requant;
 #[cfg(test)]
 mod testing;

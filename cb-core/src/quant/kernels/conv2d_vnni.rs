@@ -2,13 +2,11 @@
 //! patches of four output positions at a time, offset to unsigned bytes,
 //! against four output channels at a time ([`x86_vnni::dot_block`]).
 
-use super::super::requant::{clamp_int8, rescale};
-use super::super::x86;
-use super::super::x86_requant;
-use super::super::x86_vnni::{self, BLOCK, LANES};
-use super::{
-    Checked, GROUP, OUTPUT, PATCH, POSITIONS, checked, conv2d, conv2d_avx2, fold_bias, gather,
-};
+use super::patch::{Checked, GROUP, OUTPUT, PATCH, POSITIONS, checked, fold_bias, gather};
+use super::requant::{clamp_int8, rescale};
+use super::x86;
+use super::x86_requant;
+use super::x86_vnni::{self, BLOCK, LANES};
 use crate::error::{Error, Result};
 use crate::kernels::conv2d::Conv2dShape;
 use crate::quant::linear::QLinear;
@@ -61,8 +59,11 @@ fn requantise(
     Ok(())
 }
 
-/// [`super::conv2d`] with [`x86_vnni::dot_block`]; only for a CPU with
-/// AVX2, AVX-512F, AVX-512VL and AVX-512 VNNI.
+/// [`super::conv2d::conv2d`] with [`x86_vnni::dot_block`]; only for a CPU
+/// with AVX2, AVX-512F, AVX-512VL and AVX-512 VNNI. Returns `false`, having
+/// written nothing, for a layer this path does not take (no taps, no
+/// positions, or a patch longer than [`MAX_PATCH`]): the caller then runs
+/// the AVX2 kernel.
 ///
 /// Per output channel `c` it uses `sum_i w[i] * (x[i] - zp) = sum_i w[i] *
 /// (x[i] + 128) - (zp + 128) * sum_i w[i]` (modulo 2^32, as the scalar
@@ -75,7 +76,7 @@ pub(super) fn conv2d_vnni(
     input: &[i8],
     col: &mut [i8],
     out: &mut [i8],
-) -> Result<()> {
+) -> Result<bool> {
     let Checked {
         ow,
         k,
@@ -90,11 +91,8 @@ pub(super) fn conv2d_vnni(
     if out.len() < outputs {
         return Err(OUTPUT);
     }
-    if k == 0 || plane == 0 {
-        return conv2d(s, lin, input, col, out);
-    }
-    if k > MAX_PATCH {
-        return conv2d_avx2(s, lin, input, col, out);
+    if k == 0 || plane == 0 || k > MAX_PATCH {
+        return Ok(false);
     }
     let chunks = k.div_ceil(LANES) * LANES;
     let pad = lin.in_zp.clamp(-128, 127) as i8;
@@ -129,7 +127,7 @@ pub(super) fn conv2d_vnni(
         let _ = unsafe { x86::row_sums(rows, k, base) };
         fold_bias(lin, c0, base, offset)?;
         for (c, r) in rq.iter_mut().enumerate() {
-            *r = super::super::requant::params(lin, c0 + c)?;
+            *r = super::requant::params(lin, c0 + c)?;
         }
         let outs = out.get_mut(c0 * plane..(c0 + n) * plane).ok_or(OUTPUT)?;
         let mut p0 = 0;
@@ -194,5 +192,5 @@ pub(super) fn conv2d_vnni(
         }
         c0 += n;
     }
-    Ok(())
+    Ok(true)
 }
