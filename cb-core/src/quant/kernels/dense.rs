@@ -161,16 +161,7 @@ fn dense_dsp(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) ->
 #[cfg(target_arch = "x86_64")]
 fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
     use super::x86::DENSE_LANES as L;
-    let needed = input
-        .len()
-        .checked_mul(outputs)
-        .ok_or(Error::SizeOverflow)?;
-    let w = lin.weight.get(..needed).ok_or(Error::KernelLength {
-        what: "int8 dense weight",
-    })?;
-    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
-        what: "int8 dense output",
-    })?;
+    let (w, out) = simd_slices(lin, input, outputs, out)?;
     let mut o0 = 0;
     while o0 < outputs {
         let left = outputs - o0;
@@ -189,15 +180,15 @@ fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -
     Ok(())
 }
 
-/// [`dense`] with AVX-512 VNNI sums ([`super::x86_vnni::dense_block`]: 32
-/// outputs per pass over the inputs), `sum_i w[i] * (x[i] - zp) = sum_i
-/// w[i] * (x[i] + 128) - (128 + zp) * sum_i w[i]` (modulo 2^32), then the
-/// bias and the requantisation per output as in [`dense`]. Only for a CPU
-/// with AVX2, AVX-512F, AVX-512VL and AVX-512 VNNI; any weight and zero
-/// point.
+/// The weights (`input.len() x outputs`) and the outputs the SIMD paths
+/// read and write, checked once up front.
 #[cfg(target_arch = "x86_64")]
-fn dense_vnni(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-    use super::x86_vnni::{DENSE_OUTPUTS, dense_block};
+fn simd_slices<'a, 'o>(
+    lin: &QLinear<'a>,
+    input: &[i8],
+    outputs: usize,
+    out: &'o mut [i8],
+) -> Result<(&'a [u8], &'o mut [i8])> {
     let needed = input
         .len()
         .checked_mul(outputs)
@@ -208,6 +199,19 @@ fn dense_vnni(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -
     let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
         what: "int8 dense output",
     })?;
+    Ok((w, out))
+}
+
+/// [`dense`] with AVX-512 VNNI sums ([`super::x86_vnni::dense_block`]: 32
+/// outputs per pass over the inputs), `sum_i w[i] * (x[i] - zp) = sum_i
+/// w[i] * (x[i] + 128) - (128 + zp) * sum_i w[i]` (modulo 2^32), then the
+/// bias and the requantisation per output as in [`dense`]. Only for a CPU
+/// with AVX2, AVX-512F, AVX-512VL and AVX-512 VNNI; any weight and zero
+/// point.
+#[cfg(target_arch = "x86_64")]
+fn dense_vnni(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
+    use super::x86_vnni::{DENSE_OUTPUTS, dense_block};
+    let (w, out) = simd_slices(lin, input, outputs, out)?;
     let offset = lin.in_zp.wrapping_add(128);
     for (block, dst) in out.chunks_mut(DENSE_OUTPUTS).enumerate() {
         let o0 = block * DENSE_OUTPUTS;

@@ -238,32 +238,7 @@ mod tests {
         let f = Fixture::new(&[], &[0; 11], &scales, 0, -3);
         let lin = f.lin();
         let mut g = crate::quant::kernels::testing::Int8s::new(5);
-        let mut accs = [
-            i32::MIN,
-            i32::MIN + 1,
-            -(1 << 30),
-            -65_537,
-            -255,
-            -2,
-            -1,
-            0,
-            1,
-            2,
-            127,
-            65_536,
-            1 << 30,
-            i32::MAX - 1,
-            i32::MAX,
-        ]
-        .to_vec();
-        for _ in 0..20_000 {
-            let w = u32::from(g.int8() as u8)
-                | u32::from(g.int8() as u8) << 8
-                | u32::from(g.int8() as u8) << 16
-                | u32::from(g.int8() as u8) << 24;
-            accs.push(w as i32);
-            accs.push((w as i32) >> 12);
-        }
+        let accs = crate::quant::kernels::testing::edge_accumulators(&mut g, 20_000);
         for (c, &scale) in scales.iter().enumerate() {
             // No bound: the general form everywhere.
             let p = Prepared::new(&lin, c, None).unwrap();

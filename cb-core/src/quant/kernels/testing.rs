@@ -2,6 +2,8 @@
 //! buffers, a deterministic generator, and the oracle for one output, TFLM's
 //! requantisation applied to an exact (i64) accumulator.
 
+extern crate std;
+
 use crate::blob::Requant;
 use crate::quant::fixed::{multiply_by_quantized_multiplier, quantize_multiplier};
 use crate::quant::linear::{I32Le, QLinear};
@@ -119,7 +121,6 @@ pub(crate) fn at_every_level(
     out: &mut [i8],
     mut kernel: impl FnMut(crate::simd::Level, &mut [i8]) -> crate::Result<()>,
 ) -> crate::Result<()> {
-    extern crate std;
     let mut first: Option<(crate::Result<()>, std::vec::Vec<i8>)> = None;
     for (i, level) in crate::simd::supported().enumerate() {
         out.fill(i as i8 * 37 - 50);
@@ -135,4 +136,33 @@ pub(crate) fn at_every_level(
         }
     }
     first.map_or(Ok(()), |(r, _)| r)
+}
+
+/// Accumulators for the output-stage tests: every edge (the int32 limits,
+/// `+-2^30`, around 0, 127 and 2^16), then `2 * n` pseudo-random words from
+/// `g` (each, and each shifted right by 12).
+pub(crate) fn edge_accumulators(g: &mut Int8s, n: usize) -> std::vec::Vec<i32> {
+    let mut accs = std::vec![
+        i32::MIN,
+        i32::MIN + 1,
+        -(1 << 30),
+        -65_537,
+        -255,
+        -2,
+        -1,
+        0,
+        1,
+        2,
+        127,
+        65_536,
+        1 << 30,
+        i32::MAX - 1,
+        i32::MAX,
+    ];
+    for _ in 0..n {
+        let w = u32::from_le_bytes([g.int8(), g.int8(), g.int8(), g.int8()].map(|b| b as u8));
+        accs.push(w as i32);
+        accs.push((w as i32) >> 12);
+    }
+    accs
 }

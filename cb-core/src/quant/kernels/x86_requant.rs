@@ -87,8 +87,8 @@ mod tests {
     extern crate std;
     use super::*;
     use crate::quant::kernels::requant::requant;
-    use crate::quant::kernels::testing::{Fixture, Int8s};
-    use std::{vec, vec::Vec};
+    use crate::quant::kernels::testing::{Fixture, Int8s, edge_accumulators};
+    use std::vec::Vec;
 
     #[test]
     fn the_vector_stage_is_the_scalar_one_bit_for_bit() {
@@ -106,28 +106,7 @@ mod tests {
             Some(-31)
         );
         let mut g = Int8s::new(9);
-        let mut accs = vec![
-            i32::MIN,
-            i32::MIN + 1,
-            -(1 << 30),
-            -65_537,
-            -255,
-            -2,
-            -1,
-            0,
-            1,
-            2,
-            127,
-            65_536,
-            1 << 30,
-            i32::MAX - 1,
-            i32::MAX,
-        ];
-        for _ in 0..4_000 {
-            let w = u32::from_le_bytes([g.int8(), g.int8(), g.int8(), g.int8()].map(|b| b as u8));
-            accs.push(w as i32);
-            accs.push((w as i32) >> 12);
-        }
+        let mut accs = edge_accumulators(&mut g, 4_000);
         accs.resize(accs.len().div_ceil(LANES) * LANES, 7);
         let blocks: Vec<[[i32; LANES]; 1]> = accs
             .chunks_exact(LANES)

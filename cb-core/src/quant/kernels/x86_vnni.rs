@@ -118,6 +118,28 @@ fn load_weights(w: &[u8], n: usize, outputs: usize, o0: usize, i: usize) -> __m2
     }
 }
 
+/// Four input rows `r` of 32 weights interleaved into byte quads per output
+/// (register `j`: outputs `4j..4j + 4` in its low half, `16 + 4j..` in its
+/// high half), then `acc[j] += quads . u` and `sum[j] += quads . 1`.
+#[target_feature(enable = "avx2,avx512f,avx512vl,avx512vnni")]
+#[inline]
+fn mac_rows(acc: &mut [__m256i; 4], sum: &mut [__m256i; 4], u: __m256i, r: [__m256i; 4]) {
+    let [r0, r1, r2, r3] = r;
+    let ones = _mm256_set1_epi8(1);
+    let (t0, t1) = (_mm256_unpacklo_epi8(r0, r1), _mm256_unpackhi_epi8(r0, r1));
+    let (t2, t3) = (_mm256_unpacklo_epi8(r2, r3), _mm256_unpackhi_epi8(r2, r3));
+    let q = [
+        _mm256_unpacklo_epi16(t0, t2),
+        _mm256_unpackhi_epi16(t0, t2),
+        _mm256_unpacklo_epi16(t1, t3),
+        _mm256_unpackhi_epi16(t1, t3),
+    ];
+    for ((a, s), q) in acc.iter_mut().zip(sum.iter_mut()).zip(q) {
+        *a = _mm256_dpbusd_epi32(*a, u, q);
+        *s = _mm256_dpbusd_epi32(*s, ones, q);
+    }
+}
+
 /// For a dense layer with weights `w[i * outputs + o]` (burn's `[in, out]`)
 /// and input `x`: `(sum_i w[i][o] * (x[i] + 128), sum_i w[i][o])` (modulo
 /// 2^32) for the 32 outputs `o0..o0 + 32`. The caller takes `(128 + zp)`
@@ -138,7 +160,6 @@ pub(super) unsafe fn dense_block(
     o0: usize,
 ) -> ([i32; DENSE_OUTPUTS], [i32; DENSE_OUTPUTS]) {
     let z = _mm256_setzero_si256();
-    let ones = _mm256_set1_epi8(1);
     let mut acc = [z; 4];
     let mut sum = [z; 4];
     let n = x.len();
@@ -157,18 +178,7 @@ pub(super) unsafe fn dense_block(
             };
             let quad = u32::from_le_bytes(xq.map(|v| v as u8)) ^ 0x8080_8080;
             let u = _mm256_set1_epi32(quad as i32);
-            let (t0, t1) = (_mm256_unpacklo_epi8(r0, r1), _mm256_unpackhi_epi8(r0, r1));
-            let (t2, t3) = (_mm256_unpacklo_epi8(r2, r3), _mm256_unpackhi_epi8(r2, r3));
-            let q = [
-                _mm256_unpacklo_epi16(t0, t2),
-                _mm256_unpackhi_epi16(t0, t2),
-                _mm256_unpacklo_epi16(t1, t3),
-                _mm256_unpackhi_epi16(t1, t3),
-            ];
-            for ((a, s), q) in acc.iter_mut().zip(sum.iter_mut()).zip(q) {
-                *a = _mm256_dpbusd_epi32(*a, u, q);
-                *s = _mm256_dpbusd_epi32(*s, ones, q);
-            }
+            mac_rows(&mut acc, &mut sum, u, [r0, r1, r2, r3]);
             i += 4;
         }
     }
@@ -185,18 +195,7 @@ pub(super) unsafe fn dense_block(
             load_row(i + 2),
             load_row(i + 3),
         );
-        let (t0, t1) = (_mm256_unpacklo_epi8(r0, r1), _mm256_unpackhi_epi8(r0, r1));
-        let (t2, t3) = (_mm256_unpacklo_epi8(r2, r3), _mm256_unpackhi_epi8(r2, r3));
-        let q = [
-            _mm256_unpacklo_epi16(t0, t2),
-            _mm256_unpackhi_epi16(t0, t2),
-            _mm256_unpacklo_epi16(t1, t3),
-            _mm256_unpackhi_epi16(t1, t3),
-        ];
-        for ((a, s), q) in acc.iter_mut().zip(sum.iter_mut()).zip(q) {
-            *a = _mm256_dpbusd_epi32(*a, u, q);
-            *s = _mm256_dpbusd_epi32(*s, ones, q);
-        }
+        mac_rows(&mut acc, &mut sum, u, [r0, r1, r2, r3]);
         i += 4;
     }
     // Register `j` holds outputs 4j..4j + 4 in its low half and 16 + 4j..
