@@ -523,10 +523,12 @@ fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
         Setup {
             actor: ActorKind::CbCore,
             conv: ConvKernel::Gemm,
+            bonus_thread: true,
         },
         Setup {
             actor: ActorKind::Burn,
             conv: ConvKernel::Burn,
+            bonus_thread: false,
         },
     ];
     let speeds =
@@ -733,6 +735,44 @@ fn every_method_gives_the_same_blobs_with_one_or_two_workers() {
             std::fs::read(d.join("runs").join(run).join("policy.cbnb")).unwrap()
         };
         assert_eq!(read(a.path()), read(b.path()), "{run}");
+    }
+}
+
+#[test]
+fn training_the_bonus_on_its_own_thread_changes_nothing_but_the_time() {
+    for method in [Method::Cb, Method::Rnd] {
+        let dir = tempfile::tempdir().unwrap();
+        let run = |thread: bool| {
+            let mut cfg = tiny();
+            cfg.ppo.bonus_thread = thread;
+            let spec = RunSpec {
+                method,
+                onset: Onset::MOVEMENT,
+                seed: 2,
+                out: dir.path().join(format!("thread-{thread}")),
+                progress: false,
+            };
+            let (_, rows) = ppo::run(&cfg, &spec).unwrap();
+            let bits: Vec<[u32; 4]> = rows
+                .iter()
+                .map(|r| {
+                    [r.policy_loss, r.bonus_loss, r.int_clean, r.probe_bonus].map(f32::to_bits)
+                })
+                .collect();
+            let blob = |f: &str| std::fs::read(spec.out.join(f)).unwrap();
+            let model = if method == Method::Cb {
+                "compressor.cbnb"
+            } else {
+                "rnd-predictor.cbnb"
+            };
+            (bits, blob("policy.cbnb"), blob(model))
+        };
+        let (inline, threaded) = (run(false), run(true));
+        assert!(
+            inline.0.iter().any(|r| r[1] != 0),
+            "{method}: the bonus model trained"
+        );
+        assert_eq!(inline, threaded, "{method}");
     }
 }
 

@@ -22,6 +22,8 @@ pub struct Speed {
     pub actor: ActorKind,
     /// What computed the convolutions in burn (training and burn's scoring).
     pub conv: ConvKernel,
+    /// Whether the exploration model trained on its own thread.
+    pub bonus_thread: bool,
     /// Updates timed per round (the first of each run, a warm-up, is left out).
     pub updates: usize,
     /// Median over rounds of each round's median steps per second.
@@ -55,6 +57,8 @@ pub struct Setup {
     pub actor: ActorKind,
     /// What computes the convolutions in burn.
     pub conv: ConvKernel,
+    /// Whether the exploration model trains on its own thread.
+    pub bonus_thread: bool,
 }
 
 /// Time `updates + 1` PPO updates of PPO alone and of every method in
@@ -101,6 +105,7 @@ pub fn bench(
             let (m, setup) = order[i];
             cfg.ppo.actor = setup.actor;
             cfg.net.conv = setup.conv;
+            cfg.ppo.bonus_thread = setup.bonus_thread;
             let spec = RunSpec {
                 method: m,
                 onset: Onset::LOCATION,
@@ -138,6 +143,7 @@ pub fn bench(
                 method: m.key().into(),
                 actor: setup.actor,
                 conv: setup.conv,
+                bonus_thread: setup.bonus_thread,
                 updates,
                 steps_per_sec: sps,
                 rounds: per_round[i].clone(),

@@ -65,6 +65,12 @@ pub struct PpoConfig {
     /// What computes the rollout policy's actions: `cb-core` (the exported
     /// blob, one frame at a time, as onboard) or `burn`.
     pub actor: ActorKind,
+    /// Train the exploration model on a second thread while the policy
+    /// trains on the same minibatches. The two share no state and take the
+    /// same minibatches in the same order, so the result is identical to
+    /// training them one after the other; only the wall time changes (a run
+    /// uses up to two cores instead of one).
+    pub bonus_thread: bool,
 }
 
 /// What computes the rollout policy's actions.
@@ -123,6 +129,7 @@ impl Default for PpoConfig {
             stagger_resets: true,
             normalise_advantage: true,
             actor: ActorKind::CbCore,
+            bonus_thread: true,
         }
     }
 }

@@ -22,8 +22,10 @@ pub struct UpdateRow {
     pub seconds: f64,
     /// Environment steps per second of this update (rollout + training).
     pub steps_per_sec: f64,
-    /// Seconds of this update spent scoring and training the exploration
-    /// model (the rest is the rollout and PPO itself).
+    /// Wall-clock seconds the exploration model added to this update: its
+    /// scoring, and its training (all of it when it trains after the policy;
+    /// what is left once the policy's steps are done when it trains on a
+    /// thread of its own, `ppo.bonus_thread`).
     pub bonus_seconds: f64,
     /// Seconds of this update spent collecting the rollout (acting and
     /// stepping the worlds).

@@ -1,6 +1,8 @@
 //! One PPO update's optimisation: epochs of shuffled minibatches, each a
 //! policy step on the clipped surrogate and a step of the exploration model
-//! on (part of) the same minibatch.
+//! on (part of) the same minibatch. The two never read each other's
+//! weights, so the exploration model trains on a thread of its own while the
+//! policy trains (`ppo.bonus_thread`), with the same result.
 
 use std::time::Instant;
 
@@ -42,7 +44,9 @@ pub struct UpdateLosses {
     pub approx_kl: f64,
     /// Share of minibatch samples whose ratio was outside the clip range.
     pub clip_fraction: f64,
-    /// Seconds spent training the exploration model.
+    /// Wall-clock seconds the exploration model's training added to the
+    /// update: its whole training time when it trains after the policy, the
+    /// time left after the policy's steps when it trains on its own thread.
     pub bonus_seconds: f64,
 }
 
@@ -62,63 +66,116 @@ pub struct Update<'a, 'b> {
 /// the exploration model with its own optimiser; minibatch order from `rng`.
 /// Returns the updated policy and the losses.
 pub fn optimise(
-    mut net: CbNet,
+    net: CbNet,
     optim: &mut ModuleOptimizer,
     explorer: &mut dyn Exploration,
     u: &Update<'_, '_>,
     rng: &mut StdRng,
     device: &Device,
 ) -> Result<(CbNet, UpdateLosses), TrainError> {
-    let (p, b, t) = (u.ppo, u.batch, &u.targets);
+    let (p, b) = (u.ppo, u.batch);
     let batch = b.actions.len();
+    let mb = batch.div_ceil(p.minibatches).max(1);
+    // Every epoch's order is drawn up front, so that the policy and the
+    // exploration model can walk the same minibatches independently.
     let mut order: Vec<usize> = (0..batch).collect();
-    let mb = batch.div_ceil(p.minibatches);
+    let orders: Vec<Vec<usize>> = (0..p.epochs)
+        .map(|_| {
+            order.shuffle(rng);
+            order.clone()
+        })
+        .collect();
+    let minibatches: Vec<&[usize]> = orders.iter().flat_map(|o| o.chunks(mb)).collect();
     let bonus_take = ((mb as f32 * u.bonus_proportion).ceil() as usize).max(1);
-    let (mut pl, mut vl, mut ent, mut bl, mut count) = (0.0, 0.0, 0.0, 0.0, 0.0f32);
-    let (mut kl_sum, mut clipped, mut samples) = (0.0f64, 0usize, 0usize);
-    let mut bonus_seconds = 0.0;
-    for _ in 0..p.epochs {
-        order.shuffle(rng);
-        for idx in order.chunks(mb) {
-            let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
-            let mut a = pick(t.advantages);
-            if p.normalise_advantage {
-                normalise(&mut a);
-            }
-            let mb_data = Minibatch {
-                frames: b.frames(b.obs, idx),
-                side: b.side,
-                actions: idx.iter().map(|&i| b.actions[i]).collect(),
-                logp_old: pick(t.logp_old),
-                advantages: a,
-                ret_ext: pick(t.ret_ext),
-                ret_int: pick(t.ret_int),
-            };
-            let l = surrogate::losses(&net, &mb_data, p, device)?;
-            for r in &l.ratios {
-                kl_sum += f64::from(r - 1.0 - r.ln());
-                clipped += usize::from((r - 1.0).abs() > p.clip);
-                samples += 1;
-            }
-            pl += scalar(l.policy.clone());
-            vl += scalar(l.value.clone());
-            ent += scalar(l.entropy.clone());
-            let grads = GradientsParams::from_grads(l.total.backward(), &net);
-            net = optim.step(p.lr, net, grads);
-            let tb = Instant::now();
-            bl += explorer.train_step(b, &idx[..bonus_take.min(idx.len())])?;
-            bonus_seconds += tb.elapsed().as_secs_f64();
-            count += 1.0;
+    let bonus_idx: Vec<&[usize]> = minibatches
+        .iter()
+        .map(|idx| &idx[..bonus_take.min(idx.len())])
+        .collect();
+    let train_bonus = |explorer: &mut dyn Exploration| -> Result<(f32, f64), TrainError> {
+        let tb = Instant::now();
+        let mut loss = 0.0;
+        for idx in &bonus_idx {
+            loss += explorer.train_step(b, idx)?;
         }
-    }
+        Ok((loss, tb.elapsed().as_secs_f64()))
+    };
+    let ((net, policy), (bonus_loss, bonus_seconds)) = if p.bonus_thread {
+        std::thread::scope(|s| {
+            let worker = s.spawn(|| train_bonus(explorer));
+            let policy = train_policy(net, optim, u, &minibatches, device);
+            // Time the policy's thread waits for the exploration model: what
+            // the model costs the update's wall time.
+            let waited = Instant::now();
+            let bonus = worker
+                .join()
+                .map_err(|_| TrainError::Internal("the exploration model's thread panicked"))?;
+            let bonus = bonus?;
+            Ok::<_, TrainError>((policy?, (bonus.0, waited.elapsed().as_secs_f64())))
+        })?
+    } else {
+        let policy = train_policy(net, optim, u, &minibatches, device)?;
+        (policy, train_bonus(explorer)?)
+    };
+    let count = minibatches.len().max(1) as f32;
     let losses = UpdateLosses {
-        policy: pl / count,
-        value: vl / count,
-        entropy: ent / count,
-        bonus: bl / count,
-        approx_kl: kl_sum / samples.max(1) as f64,
-        clip_fraction: clipped as f64 / samples.max(1) as f64,
+        policy: policy.policy / count,
+        value: policy.value / count,
+        entropy: policy.entropy / count,
+        bonus: bonus_loss / count,
+        approx_kl: policy.kl_sum / policy.samples.max(1) as f64,
+        clip_fraction: policy.clipped as f64 / policy.samples.max(1) as f64,
         bonus_seconds,
     };
     Ok((net, losses))
+}
+
+/// Sums over the policy's minibatch steps.
+#[derive(Default)]
+struct PolicySums {
+    policy: f32,
+    value: f32,
+    entropy: f32,
+    kl_sum: f64,
+    clipped: usize,
+    samples: usize,
+}
+
+/// The policy's clipped-surrogate steps on `minibatches`, in order.
+fn train_policy(
+    mut net: CbNet,
+    optim: &mut ModuleOptimizer,
+    u: &Update<'_, '_>,
+    minibatches: &[&[usize]],
+    device: &Device,
+) -> Result<(CbNet, PolicySums), TrainError> {
+    let (p, b, t) = (u.ppo, u.batch, &u.targets);
+    let mut sums = PolicySums::default();
+    for idx in minibatches {
+        let pick = |v: &[f32]| idx.iter().map(|&i| v[i]).collect::<Vec<f32>>();
+        let mut a = pick(t.advantages);
+        if p.normalise_advantage {
+            normalise(&mut a);
+        }
+        let mb_data = Minibatch {
+            frames: b.frames(b.obs, idx),
+            side: b.side,
+            actions: idx.iter().map(|&i| b.actions[i]).collect(),
+            logp_old: pick(t.logp_old),
+            advantages: a,
+            ret_ext: pick(t.ret_ext),
+            ret_int: pick(t.ret_int),
+        };
+        let l = surrogate::losses(&net, &mb_data, p, device)?;
+        for r in &l.ratios {
+            sums.kl_sum += f64::from(r - 1.0 - r.ln());
+            sums.clipped += usize::from((r - 1.0).abs() > p.clip);
+            sums.samples += 1;
+        }
+        sums.policy += scalar(l.policy.clone());
+        sums.value += scalar(l.value.clone());
+        sums.entropy += scalar(l.entropy.clone());
+        let grads = GradientsParams::from_grads(l.total.backward(), &net);
+        net = optim.step(p.lr, net, grads);
+    }
+    Ok((net, sums))
 }

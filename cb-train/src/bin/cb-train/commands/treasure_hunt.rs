@@ -80,6 +80,11 @@ pub struct BenchArgs {
     /// and one matrix product; burn: burn's own convolution).
     #[arg(long, value_delimiter = ',', value_enum, default_value = "gemm,burn")]
     convs: Vec<ConvKernel>,
+    /// Whether the exploration model trains on its own thread beside the
+    /// policy (`ppo.bonus_thread`), comma-separated (true, false): each
+    /// method runs with each.
+    #[arg(long, value_delimiter = ',', default_value = "true")]
+    bonus_threads: Vec<bool>,
     /// Methods timed beside PPO alone (always timed), comma-separated.
     #[arg(long, value_delimiter = ',', value_enum)]
     methods: Option<Vec<Method>>,
@@ -156,10 +161,18 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         .iter()
         .map(|s| s.parse::<ActorKind>())
         .collect::<Result<Vec<_>, _>>()?;
-    let setups: Vec<Setup> = actors
-        .iter()
-        .flat_map(|&actor| a.convs.iter().map(move |&conv| Setup { actor, conv }))
-        .collect();
+    let mut setups = Vec::new();
+    for &actor in &actors {
+        for &conv in &a.convs {
+            for &bonus_thread in &a.bonus_threads {
+                setups.push(Setup {
+                    actor,
+                    conv,
+                    bonus_thread,
+                });
+            }
+        }
+    }
     let methods = a.methods.unwrap_or_else(|| Method::TREASURE_HUNT.to_vec());
     let speeds = cb_train::rl::bench::bench(
         &cfg,
@@ -170,17 +183,18 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         &a.out.join("runs"),
     )?;
     say!(
-        "| method | actor | conv | steps/s (median of rounds) | rounds | \
+        "| method | actor | conv | bonus thread | steps/s (median of rounds) | rounds | \
          vs PPO alone (across runs) | update / (update - bonus) (within runs) | rollout share |"
     );
-    say!("| --- | --- | --- | ---: | --- | ---: | ---: | ---: |");
+    say!("| --- | --- | --- | --- | ---: | --- | ---: | ---: | ---: |");
     for s in &speeds {
         let r: Vec<String> = s.rounds.iter().map(|v| format!("{v:.0}")).collect();
         say!(
-            "| {} | {} | {} | {:.0} | {} | {:.2}x | {:.2}x | {:.0}% |",
+            "| {} | {} | {} | {} | {:.0} | {} | {:.2}x | {:.2}x | {:.0}% |",
             s.method,
             s.actor.key(),
             s.conv.key(),
+            if s.bonus_thread { "yes" } else { "no" },
             s.steps_per_sec,
             r.join(", "),
             s.overhead,
