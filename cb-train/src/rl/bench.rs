@@ -38,13 +38,17 @@ pub struct Speed {
     /// Share of an update's time spent collecting the rollout (median).
     pub rollout_share: f64,
     /// Within the method's own updates, `update time / (update time - time
-    /// in the exploration model)`: the same ratio measured inside each
-    /// update, immune to noise between runs (median over rounds).
+    /// the exploration model added)`: the same ratio measured inside each
+    /// update, immune to noise between runs (median over rounds). With the
+    /// model on its own thread the added time is its scoring and the wait
+    /// for its thread, so a slowdown of the policy's thread by the second
+    /// one is counted as PPO's time: compare `overhead` too.
     pub overhead_within: f64,
 }
 
-/// `update time / (update time - time in the exploration model)` of one
-/// update of `steps` environment steps: the bonus's cost inside the run.
+/// `update time / (update time - time the exploration model added)` of one
+/// update of `steps` environment steps (`bonus_seconds` of its metrics row):
+/// the bonus's cost inside the run.
 pub fn within_overhead(steps: f64, steps_per_sec: f64, bonus_seconds: f64) -> f64 {
     let total = steps / steps_per_sec;
     total / (total - bonus_seconds)

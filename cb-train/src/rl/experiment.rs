@@ -63,6 +63,9 @@ pub fn run(
         if !had_conv {
             old.rl.net.conv = crate::conv_gemm::ConvKernel::Burn;
         }
+        // Where the exploration model trains changes no result (tested), so
+        // runs resume whichever way they were started.
+        old.rl.ppo.bonus_thread = exp.rl.ppo.bonus_thread;
         if old.rl != exp.rl {
             return Err(TrainError::OutputFolder {
                 path: out.to_path_buf(),

@@ -40,8 +40,8 @@ fn read_metrics(path: &Path) -> Result<Vec<MetricRow>, TrainError> {
 }
 
 /// Median over updates (the first, a warm-up, left out) of update time /
-/// (update time - time in the exploration model): the bonus's cost measured
-/// inside the run.
+/// (update time - time the exploration model added to it, its metrics row's
+/// `bonus_seconds`): the bonus's cost measured inside the run.
 fn within_overhead(rows: &[MetricRow], steps_per_update: f64) -> f32 {
     let v: Vec<f64> = rows
         .iter()

@@ -83,6 +83,12 @@ pub trait Exploration: Send {
     /// reading the bonus on frames that are not the rollout's.
     fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError>;
 
+    /// Whether [`Exploration::train_step`] does any work (false for a model
+    /// that does not learn by gradient): the update gives it no thread.
+    fn trains(&self) -> bool {
+        true
+    }
+
     /// One optimiser step on transitions `idx` of `batch`; returns the loss
     /// (0 for a model that does not learn by gradient).
     fn train_step(&mut self, batch: &Batch<'_>, idx: &[usize]) -> Result<f32, TrainError>;

@@ -28,6 +28,10 @@ impl Exploration for NoBonus {
         Ok(vec![0.0; batch.len()])
     }
 
+    fn trains(&self) -> bool {
+        false
+    }
+
     fn train_step(&mut self, _: &Batch<'_>, _: &[usize]) -> Result<f32, TrainError> {
         Ok(0.0)
     }

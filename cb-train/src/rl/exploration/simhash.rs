@@ -62,6 +62,10 @@ impl Exploration for SimHashBonus {
             .collect()
     }
 
+    fn trains(&self) -> bool {
+        false
+    }
+
     fn train_step(&mut self, _: &Batch<'_>, _: &[usize]) -> Result<f32, TrainError> {
         Ok(0.0)
     }

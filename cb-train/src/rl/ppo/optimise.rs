@@ -99,18 +99,22 @@ pub fn optimise(
         }
         Ok((loss, tb.elapsed().as_secs_f64()))
     };
-    let ((net, policy), (bonus_loss, bonus_seconds)) = if p.bonus_thread {
+    let ((net, policy), (bonus_loss, bonus_seconds)) = if p.bonus_thread && explorer.trains() {
         std::thread::scope(|s| {
             let worker = s.spawn(|| train_bonus(explorer));
             let policy = train_policy(net, optim, u, &minibatches, device);
             // Time the policy's thread waits for the exploration model: what
             // the model costs the update's wall time.
             let waited = Instant::now();
+            // A panic on the model's thread is a bug: carry it on, message
+            // and all, as the scope would.
             let bonus = worker
                 .join()
-                .map_err(|_| TrainError::Internal("the exploration model's thread panicked"))?;
-            let bonus = bonus?;
-            Ok::<_, TrainError>((policy?, (bonus.0, waited.elapsed().as_secs_f64())))
+                .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+            let waited = waited.elapsed().as_secs_f64();
+            // The policy's error first: it is the one the run was waiting on.
+            let policy = policy?;
+            Ok::<_, TrainError>((policy, (bonus?.0, waited)))
         })?
     } else {
         let policy = train_policy(net, optim, u, &minibatches, device)?;
