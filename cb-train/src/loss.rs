@@ -47,6 +47,15 @@ pub fn kl_per_sample(mu: Tensor<2>, pre: Tensor<2>) -> Tensor<1> {
     terms.sum_dim(1).mul_scalar(0.5).squeeze_dim(1)
 }
 
+/// Per-sample variance part of the KL, `0.5 * sum_k (sigma_k^2 - 1 - ln
+/// sigma_k^2)` with `sigma = softplus(pre)`, shape `[batch]`: CB-sigma's
+/// bonus, as cb-core's `Posterior::kl_variance_part`.
+pub fn kl_variance_part_per_sample(pre: Tensor<2>) -> Tensor<1> {
+    let sigma = activation::softplus(pre.clone(), 1.0);
+    let terms = sigma.powi_scalar(2) - ln_softplus(pre).mul_scalar(2.0) - 1.0;
+    terms.sum_dim(1).mul_scalar(0.5).squeeze_dim(1)
+}
+
 /// Evaluate the loss on normalised observations `x` `[batch, C, H, W]`, with
 /// reparameterisation noise `eps` `[batch, K]` (standard normal; pass zeros for
 /// the posterior mean). CB-noKL is the same call with `beta = 0`.
@@ -102,6 +111,27 @@ mod tests {
         let s = std::f64::consts::LN_2;
         let want = 0.5 * (1.0 + s * s - (s * s).ln() - 1.0) + 0.5 * (0.0 + 0.0 + 400.0 - 1.0);
         assert!((got - want).abs() < 1e-3, "{got} vs {want}");
+    }
+
+    #[test]
+    fn the_variance_part_is_the_kl_less_its_mean_part() {
+        let device = Device::flex();
+        let mu = vec![1.5f32, -0.5, 0.0, 2.0];
+        let pre = vec![0.3f32, -1.0, 2.0, -30.0];
+        let t = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), [2, 2]), &device);
+        let kl = kl_per_sample(t(&mu), t(&pre))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        let var = kl_variance_part_per_sample(t(&pre))
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
+        for i in 0..2 {
+            let mean_part = 0.5 * (mu[2 * i].powi(2) + mu[2 * i + 1].powi(2));
+            assert!((kl[i] - mean_part - var[i]).abs() < 1e-4, "{kl:?} {var:?}");
+            assert!(var[i] > 0.0);
+        }
     }
 
     #[test]

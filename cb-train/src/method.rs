@@ -37,7 +37,9 @@ pub enum Method {
     /// of CB's KL, `0.5 * sum(sigma^2 - 1 - ln sigma^2)`, without the mean
     /// part `0.5 * sum(mu^2)`. The mean part carries the code's free scale
     /// (a linear decoder undoes any rescaling of a latent dimension) and,
-    /// measured, no rarity; see `docs/results/novelty-cause.md`.
+    /// measured, no rarity; see `docs/results/novelty-cause.md`. In
+    /// Treasure Hunt it is a method of its own (not among the defaults): the
+    /// compressor trains as CB's does and the variance part is the bonus.
     CbSigma,
     /// CB's compressor, trained exactly as for CB; bonus = the KL of the
     /// posterior from a mixture marginal `r(Z) = sum_y pi_y N(m_y, s_y^2)`
@@ -97,6 +99,19 @@ impl Method {
         Method::None,
     ];
 
+    /// Every method `cb-train treasure-hunt` accepts: [`Method::TREASURE_HUNT`]
+    /// and CB-sigma (a probe, not run unless asked for).
+    pub const TREASURE_HUNT_ACCEPTED: [Method; 8] = [
+        Method::Cb,
+        Method::CbStd,
+        Method::CbSigma,
+        Method::CbNoKl,
+        Method::Rnd,
+        Method::Dynamics,
+        Method::SimHash,
+        Method::None,
+    ];
+
     /// The paper's four of the static experiment (Fig. 4, Table 1),
     /// CB-sigma and CB-mix (both read from CB's compressor, so they cost no
     /// training), in table order.
@@ -108,6 +123,13 @@ impl Method {
         Method::Rnd,
         Method::SimHash,
     ];
+
+    /// Whether the method's bonus comes from a compressor trained with the
+    /// KL term on the extrinsic return (CB, CB-std, CB-sigma): the methods
+    /// whose final return the Treasure Hunt report tests against the others.
+    pub fn is_cb_variant(self) -> bool {
+        matches!(self, Method::Cb | Method::CbStd | Method::CbSigma)
+    }
 
     /// Whether the bonus is read from CB's compressor trained with the KL
     /// term (CB, CB-sigma and CB-mix share one training in the static
@@ -198,6 +220,12 @@ mod tests {
                 .all(|m| Method::TREASURE_HUNT.contains(m))
         );
         assert!(!Method::TREASURE_HUNT.contains(&Method::CbSigma));
+        assert!(
+            Method::TREASURE_HUNT
+                .iter()
+                .all(|m| Method::TREASURE_HUNT_ACCEPTED.contains(m))
+        );
+        assert!(!Method::TREASURE_HUNT_ACCEPTED.contains(&Method::CbMix));
         assert!(!Method::STATIC.contains(&Method::CbStd));
         assert!(
             Method::ALL

@@ -129,9 +129,8 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
     let next_norm = stats.normalise(&r.next, 5.0);
     let b = batch(&r, &norm, &next_norm, side);
     let all: Vec<usize> = (0..b.len()).collect();
-    assert!(cb_train::rl::exploration::build(Method::CbSigma, &cfg, 1).is_err());
     assert!(cb_train::rl::exploration::build(Method::CbMix, &cfg, 1).is_err());
-    for method in Method::TREASURE_HUNT {
+    for method in Method::TREASURE_HUNT_ACCEPTED {
         let mut m = cb_train::rl::exploration::build(method, &cfg, 1).unwrap();
         assert_eq!(m.method(), method);
         let first = m.rewards(&b).unwrap();
@@ -178,14 +177,20 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
             let bytes = std::fs::read(f).unwrap();
             cb_core::Model::from_bytes(&bytes).unwrap();
         }
-        if method == Method::Cb {
-            // cb-core's bonus from the exported blob equals the trainer's
+        if matches!(method, Method::Cb | Method::CbSigma) {
+            // cb-core's bonus (CB-sigma: its variance part) from the exported
+            // blob equals the trainer's
             let bytes = std::fs::read(&files[0]).unwrap();
             let model = cb_core::Model::from_bytes(&bytes).unwrap();
             let mut scratch = vec![0.0; model.scratch_len()];
             let ours = m.rewards(&b).unwrap();
             for (i, frame) in r.next.chunks_exact(side * side).enumerate() {
-                let core = model.posterior(frame, &mut scratch).unwrap().bonus;
+                let posterior = model.posterior(frame, &mut scratch).unwrap();
+                let core = if method == Method::Cb {
+                    posterior.bonus
+                } else {
+                    posterior.kl_variance_part()
+                };
                 assert!(
                     (core - ours[i]).abs() <= 1e-3 * ours[i].abs().max(1.0),
                     "frame {i}: cb-core {core} vs trainer {}",
@@ -363,7 +368,7 @@ fn the_experiment_resumes_and_refuses_other_settings() {
         "the other runs' panels are still drawn"
     );
     let mut static_only = exp.clone();
-    static_only.methods = vec![Method::CbSigma];
+    static_only.methods = vec![Method::CbMix];
     assert!(
         static_only.validate().is_err(),
         "a static reading is not a PPO method"
@@ -428,7 +433,7 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
             ret_ext: vec![0.0; b],
             ret_int: vec![0.0; b],
         };
-        let l = losses(net, &mb, &cfg.ppo, &device).unwrap();
+        let l = losses(net, None, &mb, &cfg.ppo, &device).unwrap();
         l.ratios.iter().sum::<f32>() / b as f32
     };
     let mut net = cb_train::rl::policy::policy_net(&cfg, &device, 4).unwrap();
@@ -442,7 +447,7 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
             ret_ext: vec![0.0; b],
             ret_int: vec![0.0; b],
         };
-        let l = losses(&net, &mb, &cfg.ppo, &device).unwrap();
+        let l = losses(&net, None, &mb, &cfg.ppo, &device).unwrap();
         l.ratios.iter().map(|r| r.ln()).collect()
     };
     // The clip, exactly: ratio 1.5 on positive advantages counts as 1.1,
@@ -466,7 +471,7 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
         ret_ext: vec![0.0; b],
         ret_int: vec![0.0; b],
     };
-    let l = losses(&net, &skewed, &cfg.ppo, &device).unwrap();
+    let l = losses(&net, None, &skewed, &cfg.ppo, &device).unwrap();
     let want = -advantages
         .iter()
         .map(|&a| if a > 0.0 { 1.1 * a } else { 0.9 * a })
@@ -494,7 +499,7 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
     p.clip = 10.0;
     p.entropy = 0.0;
     let mut optim = AdamConfig::new().init();
-    let first = losses(&net, &mb, &p, &device).unwrap();
+    let first = losses(&net, None, &mb, &p, &device).unwrap();
     let first_value = cb_train::train::scalar(first.value.clone());
     assert!(
         first.ratios.iter().all(|r| (r - 1.0).abs() < 1e-4),
@@ -504,7 +509,7 @@ fn the_ppo_objective_moves_the_policy_the_right_way() {
     for _ in 0..60 {
         let grads = GradientsParams::from_grads(last.total.backward(), &net);
         net = optim.step(3e-3, net, grads);
-        last = losses(&net, &mb, &p, &device).unwrap();
+        last = losses(&net, None, &mb, &p, &device).unwrap();
     }
     let end = probe(&net);
     assert!(
@@ -566,7 +571,7 @@ fn the_speed_bench_times_ppo_alone_first_and_each_bonus() {
     assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &setups, 0, 1, dir.path()).is_err());
     assert!(cb_train::rl::bench::bench(&tiny(), &[Method::Cb], &[], 1, 1, dir.path()).is_err());
     assert!(
-        cb_train::rl::bench::bench(&tiny(), &[Method::CbSigma], &setups, 1, 1, dir.path()).is_err(),
+        cb_train::rl::bench::bench(&tiny(), &[Method::CbMix], &setups, 1, 1, dir.path()).is_err(),
         "a static reading is refused before anything is timed"
     );
 }
@@ -864,4 +869,51 @@ fn grad_cam_splits_the_trunk_exactly_and_attributes_only_what_the_logit_uses() {
     let s = gradcam::summarise(&blind, &frames).unwrap();
     assert_eq!(s.frames, 0);
     assert!(gradcam::grad_cam(&net, &frames.frames[1..], side).is_err());
+}
+
+#[test]
+fn a_separate_critic_takes_the_value_loss_off_the_policys_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let seed = 3;
+    let run = |separate: bool| {
+        let mut cfg = tiny();
+        cfg.ppo.separate_critic = separate;
+        let spec = RunSpec {
+            method: Method::Cb,
+            onset: Onset::MOVEMENT,
+            seed,
+            out: dir.path().join(format!("critic-{separate}")),
+            progress: false,
+        };
+        let (_, rows) = ppo::run(&cfg, &spec).unwrap();
+        assert!(
+            rows.iter().all(|r| r.value_loss.is_finite())
+                && rows.iter().any(|r| r.value_loss > 0.0),
+            "separate {separate}: the values are fitted"
+        );
+        let bytes = std::fs::read(spec.out.join("policy.cbnb")).unwrap();
+        let blob = cb_blob::OwnedBlob::from_bytes(&bytes).unwrap();
+        let w = |name: &str| blob.tensor(name).unwrap().data.clone();
+        (w("value.weight"), w("policy.weight"))
+    };
+    let fresh =
+        cb_train::rl::policy::policy_net(&tiny(), &cb_train::train::training_device(), seed)
+            .unwrap();
+    let weights = |l: &Option<burn::nn::Linear>| {
+        l.as_ref()
+            .unwrap()
+            .weight
+            .val()
+            .into_data()
+            .try_into_vec::<f32>()
+            .unwrap()
+    };
+    let (fresh_value, fresh_policy) = (weights(&fresh.value), weights(&fresh.policy));
+    let (shared_value, shared_policy) = run(false);
+    let (separate_value, separate_policy) = run(true);
+    // both policies learn; only the shared one's value head moves
+    assert_ne!(shared_policy, fresh_policy);
+    assert_ne!(separate_policy, fresh_policy);
+    assert_ne!(shared_value, fresh_value);
+    assert_eq!(separate_value, fresh_value);
 }

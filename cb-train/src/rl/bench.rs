@@ -82,10 +82,13 @@ pub fn bench(
             "bench needs at least one update, one round and one setup".into(),
         ));
     }
-    if let Some(m) = methods.iter().find(|m| !Method::TREASURE_HUNT.contains(m)) {
+    if let Some(m) = methods
+        .iter()
+        .find(|m| !Method::TREASURE_HUNT_ACCEPTED.contains(m))
+    {
         return Err(TrainError::Config(format!(
             "{m} is not a Treasure Hunt method; choose from {}",
-            Method::TREASURE_HUNT.map(Method::key).join(", ")
+            Method::TREASURE_HUNT_ACCEPTED.map(Method::key).join(", ")
         )));
     }
     cfg.validate()?;

@@ -62,6 +62,14 @@ pub struct PpoConfig {
     pub stagger_resets: bool,
     /// Normalise the combined advantage in each minibatch.
     pub normalise_advantage: bool,
+    /// Take the values from a critic of their own (the policy's trunk with
+    /// the value head alone, on separate weights, trained on the value loss
+    /// in the same minibatch steps) instead of the policy's value head, so
+    /// that fitting the intrinsic return does not move the policy's
+    /// features. OpenAI's RND policy splits policy and value into branches
+    /// above a shared trunk; here the split is the whole network. The
+    /// policy blob keeps its (then untrained) value head.
+    pub separate_critic: bool,
     /// What computes the rollout policy's actions: `cb-core` (the exported
     /// blob, one frame at a time, as onboard) or `burn`.
     pub actor: ActorKind,
@@ -128,6 +136,7 @@ impl Default for PpoConfig {
             obs_norm_steps: 6400,
             stagger_resets: true,
             normalise_advantage: true,
+            separate_critic: false,
             actor: ActorKind::CbCore,
             bonus_thread: true,
         }

@@ -100,11 +100,11 @@ impl ExperimentConfig {
         if let Some(m) = self
             .methods
             .iter()
-            .find(|m| !Method::TREASURE_HUNT.contains(m))
+            .find(|m| !Method::TREASURE_HUNT_ACCEPTED.contains(m))
         {
             return Err(TrainError::Config(format!(
                 "{m} is not a Treasure Hunt method; choose from {}",
-                Method::TREASURE_HUNT.map(Method::key).join(", ")
+                Method::TREASURE_HUNT_ACCEPTED.map(Method::key).join(", ")
             )));
         }
         if self.rl.bonus.normalise_target

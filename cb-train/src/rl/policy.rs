@@ -1,6 +1,8 @@
 //! The PPO policy: the shared trunk with a 5-way policy head and a value
-//! head of two outputs (extrinsic, intrinsic), and action sampling.
+//! head of two outputs (extrinsic, intrinsic), and the separate critic that
+//! can take the values off the policy's trunk (`ppo.separate_critic`).
 
+use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
 use cb_core::blob::Heads;
 use treasure_hunt::Action;
@@ -30,6 +32,42 @@ pub fn policy_net(cfg: &RlConfig, device: &Device, seed: u64) -> Result<CbNet, T
     Ok(CbNet::new_seeded(&arch, None, device, seed)?.with_conv_kernel(cfg.net.conv))
 }
 
+/// A fresh critic for `cfg` on `device`: the policy's trunk with the value
+/// head alone, on weights of its own (seeded from `seed`, apart from the
+/// policy's).
+pub fn critic_net(cfg: &RlConfig, device: &Device, seed: u64) -> Result<CbNet, TrainError> {
+    let arch = cfg.net.architecture(
+        cfg.world.image_side(),
+        Heads {
+            latent: None,
+            policy_actions: None,
+            value_outputs: Some(2),
+        },
+    )?;
+    Ok(CbNet::new_seeded(&arch, None, device, seed ^ CRITIC_SEED)?.with_conv_kernel(cfg.net.conv))
+}
+
+/// A separate critic and its optimiser (`ppo.separate_critic`).
+pub struct Critic {
+    /// The network ([`critic_net`]).
+    pub net: CbNet,
+    /// Its Adam state.
+    pub optim: ModuleOptimizer,
+}
+
+/// Mixed into the run's seed for the critic's weights.
+const CRITIC_SEED: u64 = 0xC417_1C00;
+
+/// Values `[batch, 2]` (extrinsic, intrinsic) of frames `x` from a critic
+/// (or from any network with a value head).
+pub fn values(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+    let v = net
+        .value
+        .as_ref()
+        .ok_or(TrainError::Internal("critic without its value head"))?;
+    Ok(v.forward(net.features(x)))
+}
+
 /// Logits and values of frames `x` `[batch, 1, side, side]` (pixels in [0, 1]).
 pub fn forward(net: &CbNet, x: Tensor<4>) -> Result<Outputs, TrainError> {
     let f = net.features(x);
@@ -40,4 +78,13 @@ pub fn forward(net: &CbNet, x: Tensor<4>) -> Result<Outputs, TrainError> {
         logits: p.forward(f.clone()),
         values: v.forward(f),
     })
+}
+
+/// Logits of frames `x` alone (the policy's head without its values).
+pub fn forward_logits(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
+    let p = net
+        .policy
+        .as_ref()
+        .ok_or(TrainError::Internal("policy network without its heads"))?;
+    Ok(p.forward(net.features(x)))
 }

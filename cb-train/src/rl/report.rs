@@ -102,15 +102,12 @@ fn reference_table(world: &treasure_hunt::WorldConfig) -> Result<String, TrainEr
     Ok(md)
 }
 
-/// Each CB variant's (CB, CB-std) final return against each other
+/// Each CB variant's (CB, CB-std, CB-sigma) final return against each other
 /// method's: Welch's t-test over seeds (empty without a CB variant or with
 /// fewer than two seeds per method).
 fn welch_table(returns: &[(Method, Vec<f32>)]) -> String {
     let mut rows = String::new();
-    for (cb_method, cb) in returns
-        .iter()
-        .filter(|(m, _)| matches!(m, Method::Cb | Method::CbStd))
-    {
+    for (cb_method, cb) in returns.iter().filter(|(m, _)| m.is_cb_variant()) {
         for (m, r) in returns.iter().filter(|(m, _)| m != cb_method) {
             if let Some(w) = crate::stats::welch(cb, r) {
                 rows.push_str(&format!(
@@ -361,7 +358,7 @@ pub fn write_all(
                 if !summaries.contains_key(&name) || cam_failed.contains(&name) {
                     continue;
                 }
-                if matches!(method, Method::Cb | Method::CbStd) {
+                if method.is_cb_variant() {
                     rows.push(gradcam::FigureRow {
                         label: format!("{} early", method.label()),
                         checkpoint: dir.join(crate::rl::ppo::EARLY_CHECKPOINT),

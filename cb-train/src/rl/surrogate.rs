@@ -7,7 +7,7 @@ use burn::tensor::activation;
 use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::rl::config::PpoConfig;
-use crate::rl::policy::forward;
+use crate::rl::policy::{forward, forward_logits};
 
 /// One minibatch of a rollout.
 #[derive(Debug, Clone, PartialEq)]
@@ -56,9 +56,12 @@ pub fn normalise(v: &mut [f32]) {
     }
 }
 
-/// Evaluate the objective of `mb` for `net` on `device`.
+/// Evaluate the objective of `mb` for `net` on `device`; the values come
+/// from `critic` where there is one (`ppo.separate_critic`), else from
+/// `net`'s value head.
 pub fn losses(
     net: &CbNet,
+    critic: Option<&CbNet>,
     mb: &Minibatch,
     p: &PpoConfig,
     device: &Device,
@@ -72,8 +75,17 @@ pub fn losses(
     let acts: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
     let acts = Tensor::<2, Int>::from_data(TensorData::new(acts, [b, 1]), device);
     let a = vec1(&mb.advantages);
-    let o = forward(net, x)?;
-    let logp_all = activation::log_softmax(o.logits, 1);
+    let (logits, values) = match critic {
+        Some(c) => (
+            forward_logits(net, x.clone())?,
+            crate::rl::policy::values(c, x)?,
+        ),
+        None => {
+            let o = forward(net, x)?;
+            (o.logits, o.values)
+        }
+    };
+    let logp_all = activation::log_softmax(logits, 1);
     let logp = logp_all.clone().gather(1, acts).reshape([b]);
     let ratio = (logp - vec1(&mb.logp_old)).exp();
     let ratios = crate::export::values(ratio.clone())?;
@@ -81,8 +93,8 @@ pub fn losses(
         .min_pair(ratio.clamp(1.0 - p.clip, 1.0 + p.clip) * a)
         .mean()
         .neg();
-    let ve = o.values.clone().narrow(1, 0, 1).reshape([b]);
-    let vi = o.values.narrow(1, 1, 1).reshape([b]);
+    let ve = values.clone().narrow(1, 0, 1).reshape([b]);
+    let vi = values.narrow(1, 1, 1).reshape([b]);
     let value = ((ve - vec1(&mb.ret_ext)).powi_scalar(2) + (vi - vec1(&mb.ret_int)).powi_scalar(2))
         .mean()
         .mul_scalar(0.5);

@@ -2,8 +2,9 @@
 //! latent predicts the extrinsic return through a Gaussian `q(y|z)` (squared
 //! error), trained with `(y - q(z))^2 + beta * KL` (the authors' loss); the
 //! bonus of `x_{t+1}` is `KL[p(Z|x_{t+1}) || N(0, I)]`. CB-std is the same
-//! with the return standardised by its running mean and std; CB-noKL is
-//! trained with beta = 0 and its bonus is the summed posterior sigma.
+//! with the return standardised by its running mean and std; CB-sigma
+//! trains as CB does and its bonus is the KL's variance part alone; CB-noKL
+//! is trained with beta = 0 and its bonus is the summed posterior sigma.
 
 use std::path::{Path, PathBuf};
 
@@ -16,19 +17,30 @@ use rand_distr::{Distribution, StandardNormal};
 
 use super::interface::{Batch, Exploration, map_chunks, values, write_blob};
 use crate::error::TrainError;
-use crate::loss::{Target, kl_per_sample, vib_loss};
+use crate::loss::{Target, kl_per_sample, kl_variance_part_per_sample, vib_loss};
 use crate::method::Method;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;
 use crate::train::{scalar, training_device};
 
-/// CB, CB-std or CB-noKL.
+/// What a CB compressor's posterior turns into as a bonus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Reading {
+    /// The whole KL from `N(0, I)` (CB, CB-std).
+    Kl,
+    /// The KL's variance part (CB-sigma).
+    VariancePart,
+    /// The summed posterior sigma (CB-noKL).
+    SigmaSum,
+}
+
+/// CB, CB-std, CB-sigma or CB-noKL.
 pub struct CbBonus {
     net: CbNet,
     optim: ModuleOptimizer,
     method: Method,
-    kl: bool,
+    reading: Reading,
     beta: f64,
     lr: f64,
     latent: usize,
@@ -39,14 +51,16 @@ pub struct CbBonus {
 }
 
 impl CbBonus {
-    /// A fresh compressor on the configured trunk for `method` (CB, CB-std
-    /// or CB-noKL). CB's target is standardised too when the settings'
-    /// `bonus.normalise_target` asks for it.
+    /// A fresh compressor on the configured trunk for `method` (CB, CB-std,
+    /// CB-sigma or CB-noKL). CB's, CB-sigma's and CB-noKL's target is
+    /// standardised too when the settings' `bonus.normalise_target` asks for
+    /// it.
     pub fn new(cfg: &RlConfig, seed: u64, method: Method) -> Result<Self, TrainError> {
-        let (kl, standardise) = match method {
-            Method::Cb => (true, cfg.bonus.normalise_target),
-            Method::CbStd => (true, true),
-            Method::CbNoKl => (false, cfg.bonus.normalise_target),
+        let (reading, standardise) = match method {
+            Method::Cb => (Reading::Kl, cfg.bonus.normalise_target),
+            Method::CbStd => (Reading::Kl, true),
+            Method::CbSigma => (Reading::VariancePart, cfg.bonus.normalise_target),
+            Method::CbNoKl => (Reading::SigmaSum, cfg.bonus.normalise_target),
             other => {
                 return Err(TrainError::Config(format!(
                     "{} is not a CB bonus of Treasure Hunt",
@@ -66,8 +80,12 @@ impl CbBonus {
             net,
             optim: AdamConfig::new().init(),
             method,
-            kl,
-            beta: if kl { cfg.bonus.beta } else { 0.0 },
+            reading,
+            beta: if reading == Reading::SigmaSum {
+                0.0
+            } else {
+                cfg.bonus.beta
+            },
             lr: cfg.bonus.lr,
             latent: usize::from(cfg.bonus.latent),
             clip: cfg.bonus.clip,
@@ -91,15 +109,15 @@ impl Exploration for CbBonus {
 
     fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
         let net = self.net.valid();
-        let kl = self.kl;
+        let reading = self.reading;
         map_chunks(batch, batch.next_norm, |x| {
             let (mu, pre) = net
                 .posterior(net.features(x))
                 .ok_or(TrainError::Internal("compressor without a latent head"))?;
-            if kl {
-                values(kl_per_sample(mu, pre))
-            } else {
-                values(activation::softplus(pre, 1.0).sum_dim(1))
+            match reading {
+                Reading::Kl => values(kl_per_sample(mu, pre)),
+                Reading::VariancePart => values(kl_variance_part_per_sample(pre)),
+                Reading::SigmaSum => values(activation::softplus(pre, 1.0).sum_dim(1)),
             }
         })
     }

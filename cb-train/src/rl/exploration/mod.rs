@@ -28,12 +28,14 @@ pub fn build(
     seed: u64,
 ) -> Result<Box<dyn Exploration>, TrainError> {
     Ok(match method {
-        Method::Cb | Method::CbStd | Method::CbNoKl => Box::new(CbBonus::new(cfg, seed, method)?),
+        Method::Cb | Method::CbStd | Method::CbSigma | Method::CbNoKl => {
+            Box::new(CbBonus::new(cfg, seed, method)?)
+        }
         Method::Rnd => Box::new(RndBonus::new(cfg, seed)?),
         Method::Dynamics => Box::new(DynamicsBonus::new(cfg, seed)?),
         Method::SimHash => Box::new(SimHashBonus::new(cfg, seed)?),
         Method::None => Box::new(NoBonus),
-        Method::CbSigma | Method::CbMix => {
+        Method::CbMix => {
             return Err(TrainError::Config(format!(
                 "{} is a reading of the static experiment, not a Treasure Hunt bonus",
                 method.label()

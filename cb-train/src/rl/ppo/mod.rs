@@ -62,7 +62,7 @@ pub struct RunSpec {
 /// (also written to the run folder).
 pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>), TrainError> {
     cfg.validate()?;
-    if !Method::TREASURE_HUNT.contains(&spec.method) {
+    if !Method::TREASURE_HUNT_ACCEPTED.contains(&spec.method) {
         return Err(TrainError::Config(format!(
             "{} is not a Treasure Hunt method",
             spec.method.label()
@@ -84,6 +84,14 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     let infer = Device::flex();
     let mut net = policy::policy_net(&cfg, &device, spec.seed)?;
     let mut optim = AdamConfig::new().init();
+    let mut critic = if p.separate_critic {
+        Some(policy::Critic {
+            net: policy::critic_net(&cfg, &device, spec.seed)?,
+            optim: AdamConfig::new().init(),
+        })
+    } else {
+        None
+    };
     let mut explorer: Box<dyn Exploration> = exploration::build(spec.method, &cfg, spec.seed)?;
     let mut rng = StdRng::seed_from_u64(spec.seed ^ 0x9E37_79B9);
     let mut envs = VecWorld::new(cfg.world, n, spec.seed.wrapping_mul(1_000_003), 1)?;
@@ -129,7 +137,10 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
                 device: &infer,
             },
         };
-        let r = rollout::collect(&mut actor, &mut envs, &mut obs, t_len, &mut rng)?;
+        let mut r = rollout::collect(&mut actor, &mut envs, &mut obs, t_len, &mut rng)?;
+        if let Some(c) = &critic {
+            rollout::revalue(&mut r, &c.net.valid(), &infer, n, side)?;
+        }
         let rollout_seconds = t0.elapsed().as_secs_f64();
         let ext = gae(
             Stream {
@@ -208,7 +219,15 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
             bonus_proportion: cfg.bonus.proportion,
         };
         let losses;
-        (net, losses) = optimise(net, &mut optim, explorer.as_mut(), &u, &mut rng, &device)?;
+        (net, losses) = optimise(
+            net,
+            &mut optim,
+            &mut critic,
+            explorer.as_mut(),
+            &u,
+            &mut rng,
+            &device,
+        )?;
 
         let probe_bonus = probe.mean_bonus(explorer.as_ref(), &stats, cfg.bonus.clip)?;
         episodes += r.ended.len();

@@ -15,6 +15,7 @@ use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::rl::config::PpoConfig;
 use crate::rl::exploration::{Batch, Exploration};
+use crate::rl::policy::Critic;
 use crate::rl::surrogate::{self, Minibatch, normalise};
 use crate::train::scalar;
 
@@ -62,12 +63,14 @@ pub struct Update<'a, 'b> {
     pub bonus_proportion: f32,
 }
 
-/// Run `u.ppo.epochs` epochs over the rollout: `net` steps with `optim`,
-/// the exploration model with its own optimiser; minibatch order from `rng`.
+/// Run `u.ppo.epochs` epochs over the rollout: `net` steps with `optim`
+/// (and `critic`, where there is one, with its own in the same steps), the
+/// exploration model with its own optimiser; minibatch order from `rng`.
 /// Returns the updated policy and the losses.
 pub fn optimise(
     net: CbNet,
     optim: &mut ModuleOptimizer,
+    critic: &mut Option<Critic>,
     explorer: &mut dyn Exploration,
     u: &Update<'_, '_>,
     rng: &mut StdRng,
@@ -102,7 +105,7 @@ pub fn optimise(
     let ((net, policy), (bonus_loss, bonus_seconds)) = if p.bonus_thread && explorer.trains() {
         std::thread::scope(|s| {
             let worker = s.spawn(|| train_bonus(explorer));
-            let policy = train_policy(net, optim, u, &minibatches, device);
+            let policy = train_policy(net, optim, critic, u, &minibatches, device);
             // Time the policy's thread waits for the exploration model: what
             // the model costs the update's wall time.
             let waited = Instant::now();
@@ -117,7 +120,7 @@ pub fn optimise(
             Ok::<_, TrainError>((policy, (bonus?.0, waited)))
         })?
     } else {
-        let policy = train_policy(net, optim, u, &minibatches, device)?;
+        let policy = train_policy(net, optim, critic, u, &minibatches, device)?;
         (policy, train_bonus(explorer)?)
     };
     let count = minibatches.len().max(1) as f32;
@@ -144,10 +147,12 @@ struct PolicySums {
     samples: usize,
 }
 
-/// The policy's clipped-surrogate steps on `minibatches`, in order.
+/// The policy's clipped-surrogate steps on `minibatches`, in order; the
+/// critic, where there is one, steps on the value loss in the same steps.
 fn train_policy(
     mut net: CbNet,
     optim: &mut ModuleOptimizer,
+    critic: &mut Option<Critic>,
     u: &Update<'_, '_>,
     minibatches: &[&[usize]],
     device: &Device,
@@ -169,7 +174,7 @@ fn train_policy(
             ret_ext: pick(t.ret_ext),
             ret_int: pick(t.ret_int),
         };
-        let l = surrogate::losses(&net, &mb_data, p, device)?;
+        let l = surrogate::losses(&net, critic.as_ref().map(|c| &c.net), &mb_data, p, device)?;
         for r in &l.ratios {
             sums.kl_sum += f64::from(r - 1.0 - r.ln());
             sums.clipped += usize::from((r - 1.0).abs() > p.clip);
@@ -178,7 +183,20 @@ fn train_policy(
         sums.policy += scalar(l.policy.clone());
         sums.value += scalar(l.value.clone());
         sums.entropy += scalar(l.entropy.clone());
-        let grads = GradientsParams::from_grads(l.total.backward(), &net);
+        let mut grads = l.total.backward();
+        if let Some(Critic {
+            net: c,
+            optim: mut c_optim,
+        }) = critic.take()
+        {
+            let c_grads = GradientsParams::from_module(&mut grads, &c);
+            let c = c_optim.step(p.lr, c, c_grads);
+            *critic = Some(Critic {
+                net: c,
+                optim: c_optim,
+            });
+        }
+        let grads = GradientsParams::from_module(&mut grads, &net);
         net = optim.step(p.lr, net, grads);
     }
     Ok((net, sums))

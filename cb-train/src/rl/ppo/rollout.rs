@@ -205,3 +205,39 @@ pub fn collect(
         last_int: last.iter().skip(1).step_by(2).copied().collect(),
     })
 }
+
+/// Frames per forward pass of [`revalue`].
+const REVALUE_CHUNK: usize = 512;
+
+/// Replace the values of `r` (the actor's) with `critic`'s, computed on the
+/// rollout's frames after it (`ppo.separate_critic`); `n` worlds, frames of
+/// `side x side` pixels, on `device`.
+pub fn revalue(
+    r: &mut Rollout,
+    critic: &CbNet,
+    device: &Device,
+    n: usize,
+    side: usize,
+) -> Result<(), TrainError> {
+    let len = side * side;
+    let frames = r.frames.len() / len.max(1);
+    let batch = r.v_ext.len();
+    if len == 0 || frames != batch + n || r.frames.len() != frames * len {
+        return Err(TrainError::Internal("rollout frames of another shape"));
+    }
+    let mut vals = Vec::with_capacity(2 * frames);
+    for chunk in r.frames.chunks(REVALUE_CHUNK * len) {
+        let b = chunk.len() / len;
+        let x = Tensor::<4>::from_data(TensorData::new(chunk.to_vec(), [b, 1, side, side]), device);
+        vals.extend(values(crate::rl::policy::values(critic, x)?)?);
+    }
+    if vals.len() != 2 * frames {
+        return Err(TrainError::Internal("critic values of another shape"));
+    }
+    let (ext, int): (Vec<f32>, Vec<f32>) = vals.chunks_exact(2).map(|v| (v[0], v[1])).unzip();
+    r.v_ext.copy_from_slice(&ext[..batch]);
+    r.v_int.copy_from_slice(&int[..batch]);
+    r.last_ext = ext[batch..].to_vec();
+    r.last_int = int[batch..].to_vec();
+    Ok(())
+}
