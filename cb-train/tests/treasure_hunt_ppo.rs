@@ -872,29 +872,33 @@ fn grad_cam_splits_the_trunk_exactly_and_attributes_only_what_the_logit_uses() {
 }
 
 #[test]
-fn a_separate_critic_takes_the_value_loss_off_the_policys_weights() {
+fn a_critic_takes_its_values_off_the_policys_weights() {
+    use cb_train::rl::config::CriticKind;
     let dir = tempfile::tempdir().unwrap();
     let seed = 3;
-    let run = |separate: bool| {
+    let run = |critic: CriticKind| {
         let mut cfg = tiny();
-        cfg.ppo.separate_critic = separate;
+        cfg.ppo.critic = critic;
         let spec = RunSpec {
             method: Method::Cb,
             onset: Onset::MOVEMENT,
             seed,
-            out: dir.path().join(format!("critic-{separate}")),
+            out: dir.path().join(format!("critic-{critic:?}")),
             progress: false,
         };
         let (_, rows) = ppo::run(&cfg, &spec).unwrap();
         assert!(
             rows.iter().all(|r| r.value_loss.is_finite())
                 && rows.iter().any(|r| r.value_loss > 0.0),
-            "separate {separate}: the values are fitted"
+            "{critic:?}: the values are fitted"
         );
         let bytes = std::fs::read(spec.out.join("policy.cbnb")).unwrap();
         let blob = cb_blob::OwnedBlob::from_bytes(&bytes).unwrap();
         let w = |name: &str| blob.tensor(name).unwrap().data.clone();
-        (w("value.weight"), w("policy.weight"))
+        // the value head's [features, 2] weights, column by column
+        let v = w("value.weight");
+        let column = |c: usize| v.iter().skip(c).step_by(2).copied().collect::<Vec<f32>>();
+        (column(0), column(1), w("policy.weight"))
     };
     let fresh =
         cb_train::rl::policy::policy_net(&tiny(), &cb_train::train::training_device(), seed)
@@ -908,12 +912,28 @@ fn a_separate_critic_takes_the_value_loss_off_the_policys_weights() {
             .try_into_vec::<f32>()
             .unwrap()
     };
-    let (fresh_value, fresh_policy) = (weights(&fresh.value), weights(&fresh.policy));
-    let (shared_value, shared_policy) = run(false);
-    let (separate_value, separate_policy) = run(true);
-    // both policies learn; only the shared one's value head moves
-    assert_ne!(shared_policy, fresh_policy);
-    assert_ne!(separate_policy, fresh_policy);
-    assert_ne!(shared_value, fresh_value);
-    assert_eq!(separate_value, fresh_value);
+    let fresh_value = weights(&fresh.value);
+    let fresh_column = |c: usize| {
+        fresh_value
+            .iter()
+            .skip(c)
+            .step_by(2)
+            .copied()
+            .collect::<Vec<f32>>()
+    };
+    let (ext0, int0) = (fresh_column(0), fresh_column(1));
+    let fresh_policy = weights(&fresh.policy);
+    // every policy learns; the policy's value head moves only where it
+    // computes a value
+    let (ext, int, policy) = run(CriticKind::Shared);
+    assert_ne!(policy, fresh_policy);
+    assert_ne!(ext, ext0);
+    assert_ne!(int, int0);
+    let (ext, int, policy) = run(CriticKind::Separate);
+    assert_ne!(policy, fresh_policy);
+    assert_eq!((&ext, &int), (&ext0, &int0));
+    let (ext, int, policy) = run(CriticKind::Intrinsic);
+    assert_ne!(policy, fresh_policy);
+    assert_ne!(ext, ext0);
+    assert_eq!(int, int0);
 }

@@ -62,14 +62,15 @@ pub struct PpoConfig {
     pub stagger_resets: bool,
     /// Normalise the combined advantage in each minibatch.
     pub normalise_advantage: bool,
-    /// Take the values from a critic of their own (the policy's trunk with
-    /// the value head alone, on separate weights, trained on the value loss
-    /// in the same minibatch steps) instead of the policy's value head, so
-    /// that fitting the intrinsic return does not move the policy's
-    /// features. OpenAI's RND policy splits policy and value into branches
-    /// above a shared trunk; here the split is the whole network. The
-    /// policy blob keeps its (then untrained) value head.
-    pub separate_critic: bool,
+    /// Where the values come from: the policy's own value head (`shared`),
+    /// a critic of their own for both (`separate`), or the policy's head
+    /// for the extrinsic value and a critic for the intrinsic one
+    /// (`intrinsic`). The critic is the policy's trunk with the value head
+    /// alone, on separate weights, trained on the value loss in the same
+    /// minibatch steps, so that fitting its values does not move the
+    /// policy's features. OpenAI's RND policy splits policy and value into
+    /// branches above a shared trunk; here the split is the whole network.
+    pub critic: CriticKind,
     /// What computes the rollout policy's actions: `cb-core` (the exported
     /// blob, one frame at a time, as onboard) or `burn`.
     pub actor: ActorKind,
@@ -79,6 +80,31 @@ pub struct PpoConfig {
     /// training them one after the other; only the wall time changes (a run
     /// uses up to two cores instead of one).
     pub bonus_thread: bool,
+}
+
+/// Which values a separate critic network computes (`ppo.critic`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CriticKind {
+    /// None: both values come from the policy's value head.
+    #[default]
+    Shared,
+    /// Both values.
+    Separate,
+    /// The intrinsic value; the extrinsic one stays on the policy's head.
+    Intrinsic,
+}
+
+impl CriticKind {
+    /// Whether the run has a critic network.
+    pub fn has_network(self) -> bool {
+        self != CriticKind::Shared
+    }
+
+    /// Whether the extrinsic value comes from the critic.
+    pub fn extrinsic_on_critic(self) -> bool {
+        self == CriticKind::Separate
+    }
 }
 
 /// What computes the rollout policy's actions.
@@ -136,7 +162,7 @@ impl Default for PpoConfig {
             obs_norm_steps: 6400,
             stagger_resets: true,
             normalise_advantage: true,
-            separate_critic: false,
+            critic: CriticKind::Shared,
             actor: ActorKind::CbCore,
             bonus_thread: true,
         }

@@ -1,6 +1,6 @@
 //! The PPO policy: the shared trunk with a 5-way policy head and a value
 //! head of two outputs (extrinsic, intrinsic), and the separate critic that
-//! can take the values off the policy's trunk (`ppo.separate_critic`).
+//! can take the values off the policy's trunk (`ppo.critic`).
 
 use burn::optim::ModuleOptimizer;
 use burn::prelude::*;
@@ -47,7 +47,7 @@ pub fn critic_net(cfg: &RlConfig, device: &Device, seed: u64) -> Result<CbNet, T
     Ok(CbNet::new_seeded(&arch, None, device, seed ^ CRITIC_SEED)?.with_conv_kernel(cfg.net.conv))
 }
 
-/// A separate critic and its optimiser (`ppo.separate_critic`).
+/// A separate critic and its optimiser (`ppo.critic`).
 pub struct Critic {
     /// The network ([`critic_net`]).
     pub net: CbNet,

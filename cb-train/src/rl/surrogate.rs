@@ -57,8 +57,8 @@ pub fn normalise(v: &mut [f32]) {
 }
 
 /// Evaluate the objective of `mb` for `net` on `device`; the values come
-/// from `critic` where there is one (`ppo.separate_critic`), else from
-/// `net`'s value head.
+/// from `net`'s value head, or from `critic` where there is one, as
+/// `p.critic` says.
 pub fn losses(
     net: &CbNet,
     critic: Option<&CbNet>,
@@ -75,14 +75,27 @@ pub fn losses(
     let acts: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
     let acts = Tensor::<2, Int>::from_data(TensorData::new(acts, [b, 1]), device);
     let a = vec1(&mb.advantages);
-    let (logits, values) = match critic {
-        Some(c) => (
-            forward_logits(net, x.clone())?,
-            crate::rl::policy::values(c, x)?,
-        ),
+    let (logits, ve, vi) = match critic {
+        Some(c) if p.critic.extrinsic_on_critic() => {
+            let v = crate::rl::policy::values(c, x.clone())?;
+            (
+                forward_logits(net, x)?,
+                v.clone().narrow(1, 0, 1),
+                v.narrow(1, 1, 1),
+            )
+        }
+        Some(c) => {
+            let v = crate::rl::policy::values(c, x.clone())?;
+            let o = forward(net, x)?;
+            (o.logits, o.values.narrow(1, 0, 1), v.narrow(1, 1, 1))
+        }
         None => {
             let o = forward(net, x)?;
-            (o.logits, o.values)
+            (
+                o.logits,
+                o.values.clone().narrow(1, 0, 1),
+                o.values.narrow(1, 1, 1),
+            )
         }
     };
     let logp_all = activation::log_softmax(logits, 1);
@@ -93,8 +106,7 @@ pub fn losses(
         .min_pair(ratio.clamp(1.0 - p.clip, 1.0 + p.clip) * a)
         .mean()
         .neg();
-    let ve = values.clone().narrow(1, 0, 1).reshape([b]);
-    let vi = values.narrow(1, 1, 1).reshape([b]);
+    let (ve, vi) = (ve.reshape([b]), vi.reshape([b]));
     let value = ((ve - vec1(&mb.ret_ext)).powi_scalar(2) + (vi - vec1(&mb.ret_int)).powi_scalar(2))
         .mean()
         .mul_scalar(0.5);

@@ -84,7 +84,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
     let infer = Device::flex();
     let mut net = policy::policy_net(&cfg, &device, spec.seed)?;
     let mut optim = AdamConfig::new().init();
-    let mut critic = if p.separate_critic {
+    let mut critic = if p.critic.has_network() {
         Some(policy::Critic {
             net: policy::critic_net(&cfg, &device, spec.seed)?,
             optim: AdamConfig::new().init(),
@@ -139,7 +139,7 @@ pub fn run(cfg: &RlConfig, spec: &RunSpec) -> Result<(RunSummary, Vec<UpdateRow>
         };
         let mut r = rollout::collect(&mut actor, &mut envs, &mut obs, t_len, &mut rng)?;
         if let Some(c) = &critic {
-            rollout::revalue(&mut r, &c.net.valid(), &infer, n, side)?;
+            rollout::revalue(&mut r, &c.net.valid(), p.critic, &infer, n, side)?;
         }
         let rollout_seconds = t0.elapsed().as_secs_f64();
         let ext = gae(

@@ -12,6 +12,7 @@ use crate::error::TrainError;
 use crate::export::values;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
+use crate::rl::config::CriticKind;
 use crate::rl::policy::forward;
 
 /// Observation statistics of `steps` random-agent steps on `n` fresh worlds
@@ -210,11 +211,13 @@ pub fn collect(
 const REVALUE_CHUNK: usize = 512;
 
 /// Replace the values of `r` (the actor's) with `critic`'s, computed on the
-/// rollout's frames after it (`ppo.separate_critic`); `n` worlds, frames of
-/// `side x side` pixels, on `device`.
+/// rollout's frames after it: both, or the intrinsic ones alone, as `kind`
+/// says (`ppo.critic`); `n` worlds, frames of `side x side` pixels, on
+/// `device`.
 pub fn revalue(
     r: &mut Rollout,
     critic: &CbNet,
+    kind: CriticKind,
     device: &Device,
     n: usize,
     side: usize,
@@ -235,9 +238,11 @@ pub fn revalue(
         return Err(TrainError::Internal("critic values of another shape"));
     }
     let (ext, int): (Vec<f32>, Vec<f32>) = vals.chunks_exact(2).map(|v| (v[0], v[1])).unzip();
-    r.v_ext.copy_from_slice(&ext[..batch]);
+    if kind.extrinsic_on_critic() {
+        r.v_ext.copy_from_slice(&ext[..batch]);
+        r.last_ext = ext[batch..].to_vec();
+    }
     r.v_int.copy_from_slice(&int[..batch]);
-    r.last_ext = ext[batch..].to_vec();
     r.last_int = int[batch..].to_vec();
     Ok(())
 }
