@@ -12,7 +12,8 @@
 //! per cell, [`diagnostics`]), `checkpoint/` (policy network and Adam
 //! state at the end) and `checkpoint-early/` (the same after a tenth of the
 //! updates, for the Grad-CAM of `rl::gradcam`), and cb-core blobs `policy.cbnb`
-//! plus the exploration model's.
+//! plus the exploration model's. A critic network (`ppo.critic`) serves
+//! training only and is not saved.
 
 pub mod diagnostics;
 pub mod metrics;
