@@ -21,30 +21,33 @@ pub struct Outputs {
 
 /// A fresh policy network for `cfg` on `device`, seeded by `seed`.
 pub fn policy_net(cfg: &RlConfig, device: &Device, seed: u64) -> Result<CbNet, TrainError> {
-    let arch = cfg.net.architecture(
-        cfg.world.image_side(),
-        Heads {
-            latent: None,
-            policy_actions: Some(Action::COUNT as u16),
-            value_outputs: Some(2),
-        },
-    )?;
-    Ok(CbNet::new_seeded(&arch, None, device, seed)?.with_conv_kernel(cfg.net.conv))
+    trunk_net(cfg, device, seed, Some(Action::COUNT as u16))
 }
 
 /// A fresh critic for `cfg` on `device`: the policy's trunk with the value
 /// head alone, on weights of its own (seeded from `seed`, apart from the
 /// policy's).
 pub fn critic_net(cfg: &RlConfig, device: &Device, seed: u64) -> Result<CbNet, TrainError> {
+    trunk_net(cfg, device, seed ^ CRITIC_SEED, None)
+}
+
+/// The configured trunk with the two-output value head and, where
+/// `policy_actions` asks for it, a policy head; weights from `seed`.
+fn trunk_net(
+    cfg: &RlConfig,
+    device: &Device,
+    seed: u64,
+    policy_actions: Option<u16>,
+) -> Result<CbNet, TrainError> {
     let arch = cfg.net.architecture(
         cfg.world.image_side(),
         Heads {
             latent: None,
-            policy_actions: None,
+            policy_actions,
             value_outputs: Some(2),
         },
     )?;
-    Ok(CbNet::new_seeded(&arch, None, device, seed ^ CRITIC_SEED)?.with_conv_kernel(cfg.net.conv))
+    Ok(CbNet::new_seeded(&arch, None, device, seed)?.with_conv_kernel(cfg.net.conv))
 }
 
 /// A separate critic and its optimiser (`ppo.critic`).
@@ -78,13 +81,4 @@ pub fn forward(net: &CbNet, x: Tensor<4>) -> Result<Outputs, TrainError> {
         logits: p.forward(f.clone()),
         values: v.forward(f),
     })
-}
-
-/// Logits of frames `x` alone (the policy's head without its values).
-pub fn forward_logits(net: &CbNet, x: Tensor<4>) -> Result<Tensor<2>, TrainError> {
-    let p = net
-        .policy
-        .as_ref()
-        .ok_or(TrainError::Internal("policy network without its heads"))?;
-    Ok(p.forward(net.features(x)))
 }

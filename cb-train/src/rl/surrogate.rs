@@ -7,7 +7,7 @@ use burn::tensor::activation;
 use crate::error::TrainError;
 use crate::model::CbNet;
 use crate::rl::config::PpoConfig;
-use crate::rl::policy::{forward, forward_logits};
+use crate::rl::policy::{forward, values};
 
 /// One minibatch of a rollout.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,29 +75,17 @@ pub fn losses(
     let acts: Vec<i64> = mb.actions.iter().map(|&a| a as i64).collect();
     let acts = Tensor::<2, Int>::from_data(TensorData::new(acts, [b, 1]), device);
     let a = vec1(&mb.advantages);
-    let (logits, ve, vi) = match critic {
-        Some(c) if p.critic.extrinsic_on_critic() => {
-            let v = crate::rl::policy::values(c, x.clone())?;
-            (
-                forward_logits(net, x)?,
-                v.clone().narrow(1, 0, 1),
-                v.narrow(1, 1, 1),
-            )
-        }
-        Some(c) => {
-            let v = crate::rl::policy::values(c, x.clone())?;
-            let o = forward(net, x)?;
-            (o.logits, o.values.narrow(1, 0, 1), v.narrow(1, 1, 1))
-        }
-        None => {
-            let o = forward(net, x)?;
-            (
-                o.logits,
-                o.values.clone().narrow(1, 0, 1),
-                o.values.narrow(1, 1, 1),
-            )
-        }
+    let o = forward(net, x.clone())?;
+    // Where there is a critic the intrinsic value is its own, and the
+    // extrinsic one too when `p.critic` says so; the policy's value head
+    // is then left out of the loss.
+    let critic_values = critic.map(|c| values(c, x)).transpose()?;
+    let ext_values = match &critic_values {
+        Some(v) if p.critic.extrinsic_on_critic() => v.clone(),
+        _ => o.values.clone(),
     };
+    let int_values = critic_values.unwrap_or(o.values);
+    let logits = o.logits;
     let logp_all = activation::log_softmax(logits, 1);
     let logp = logp_all.clone().gather(1, acts).reshape([b]);
     let ratio = (logp - vec1(&mb.logp_old)).exp();
@@ -106,7 +94,8 @@ pub fn losses(
         .min_pair(ratio.clamp(1.0 - p.clip, 1.0 + p.clip) * a)
         .mean()
         .neg();
-    let (ve, vi) = (ve.reshape([b]), vi.reshape([b]));
+    let ve = ext_values.narrow(1, 0, 1).reshape([b]);
+    let vi = int_values.narrow(1, 1, 1).reshape([b]);
     let value = ((ve - vec1(&mb.ret_ext)).powi_scalar(2) + (vi - vec1(&mb.ret_int)).powi_scalar(2))
         .mean()
         .mul_scalar(0.5);
