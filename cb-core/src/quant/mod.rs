@@ -217,12 +217,14 @@ impl<'a> QuantModel<'a> {
     fn run<'s>(&self, level: Level, r: Regions<'s, i8>) -> Result<QuantOutputs<'s>> {
         let (mut cur, mut next) = (r.cur, r.next);
         let mut len = self.plan.sizes.input_len;
-        for step in &self.plan.steps {
+        let mut steps = self.plan.steps.iter().peekable();
+        while let Some(step) = steps.next() {
             match step {
                 QStep::Conv { shape, lin } => {
                     let out_len = conv_out_len(shape)?;
+                    let floor = fused_relu(&mut steps, out_len, lin.out_zp);
                     let out = first_mut(next, out_len)?;
-                    kernels::conv2d_at(level, shape, lin, first(cur, len)?, r.col, out)?;
+                    kernels::conv2d_at(level, shape, lin, first(cur, len)?, r.col, out, floor)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = out_len;
                 }
@@ -231,8 +233,9 @@ impl<'a> QuantModel<'a> {
                     outputs,
                     lin,
                 } => {
+                    let floor = fused_relu(&mut steps, *outputs, lin.out_zp);
                     let out = first_mut(next, *outputs)?;
-                    kernels::dense_at(level, lin, first(cur, *inputs)?, *outputs, out)?;
+                    kernels::dense_at(level, lin, first(cur, *inputs)?, *outputs, out, floor)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = *outputs;
                 }
@@ -258,7 +261,7 @@ impl<'a> QuantModel<'a> {
         let head = |h: Option<QHead<'_>>, buf: &'s mut [i8]| -> Result<Option<QTensor<'s>>> {
             match h {
                 Some(h) => {
-                    kernels::dense_at(level, &h.lin, features, h.outputs, buf)?;
+                    kernels::dense_at(level, &h.lin, features, h.outputs, buf, i8::MIN)?;
                     Ok(Some(QTensor {
                         q: buf,
                         params: h.out,
@@ -308,5 +311,23 @@ impl<'a> QuantModel<'a> {
         let (mu, pre) = out.mu.zip(out.sigma_pre).ok_or(Error::NoCompressorHead)?;
         let kl = self.fixed_kl.as_ref().ok_or(Error::NoCompressorHead)?;
         kl.bonus(mu.q, pre.q)
+    }
+}
+
+/// The floor of a ReLU that directly follows a layer of `len` outputs with
+/// output zero point `out_zp` (on the same scale, so `max(q, zp)`), taken
+/// off `steps` to run inside the layer's output stage; `i8::MIN` (no floor)
+/// otherwise. Bit for bit the separate ReLU's outputs.
+fn fused_relu<'p, 'a: 'p>(
+    steps: &mut core::iter::Peekable<core::slice::Iter<'p, QStep<'a>>>,
+    len: usize,
+    out_zp: i32,
+) -> i8 {
+    match steps.peek() {
+        Some(QStep::Relu { len: n, zp }) if *n == len && *zp == out_zp => {
+            steps.next();
+            (*zp).clamp(-128, 127) as i8
+        }
+        _ => i8::MIN,
     }
 }

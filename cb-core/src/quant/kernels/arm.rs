@@ -198,6 +198,79 @@ pub(super) fn dot_four(w: &[u8], xq: &[[u32; QUAD_WORDS]; 4], groups: usize) -> 
     [a0, a1, a2, a3]
 }
 
+/// A table of byte offsets into an int16 plane, one per halfword of an
+/// expanded patch ([`gather_table`]), with the furthest byte it reaches, so
+/// that one length check per patch keeps every load in bounds.
+#[derive(Clone, Copy)]
+pub(super) struct Taps<'a> {
+    offsets: &'a [u32],
+    /// One past the last byte any offset reads (the offset plus 2).
+    reach: usize,
+}
+
+impl<'a> Taps<'a> {
+    /// The table, or `None` unless it has a positive multiple of four
+    /// entries.
+    pub(super) fn new(offsets: &'a [u32]) -> Option<Self> {
+        if offsets.is_empty() || !offsets.len().is_multiple_of(4) {
+            return None;
+        }
+        let far = offsets.iter().copied().max()?;
+        Some(Self {
+            offsets,
+            reach: usize::try_from(far).ok()?.checked_add(2)?,
+        })
+    }
+}
+
+/// `out`'s first `taps.offsets.len() / 2` words from the int16 plane
+/// `plane`: halfword `h` is the value at byte offset `taps.offsets[h]`,
+/// so the table decides the lane order (it is written in [`expand`]'s).
+/// Four taps per pass of the loop: two `LDRD`s of offsets, four `LDRH`s,
+/// two `PKHBT`s, one `STRD` and the loop's two (2.75 instructions per tap,
+/// where gathering the bytes and expanding them took about 20). Returns
+/// `false`, writing nothing, if the plane is shorter than the table
+/// reaches or `out` shorter than the patch.
+#[inline(never)]
+pub(super) fn gather_table(plane: &[i16], taps: &Taps<'_>, out: &mut [u32]) -> bool {
+    let n = taps.offsets.len() / 4;
+    if plane.len().saturating_mul(2) < taps.reach || out.len() < 2 * n || n == 0 {
+        return false;
+    }
+    // SAFETY: pass `g < n` reads offsets `4g..4g + 4` (inside the table,
+    // whose length is `4n`; a `[u32]` is word-aligned, as `LDRD` needs),
+    // four halfwords of `plane` at those byte offsets (each below `reach`,
+    // which the check above keeps inside the plane), and writes words `2g`
+    // and `2g + 1` of `out` (inside, checked above; word-aligned). The
+    // flags are clobbered by `subs`.
+    unsafe {
+        asm!(
+            "2:",
+            "ldrd {a}, {b}, [{t}], #8",
+            "ldrd {c}, {d}, [{t}], #8",
+            "ldrh {a}, [{p}, {a}]",
+            "ldrh {b}, [{p}, {b}]",
+            "ldrh {c}, [{p}, {c}]",
+            "ldrh {d}, [{p}, {d}]",
+            "pkhbt {a}, {a}, {b}, lsl #16",
+            "pkhbt {c}, {c}, {d}, lsl #16",
+            "strd {a}, {c}, [{o}], #8",
+            "subs {n}, {n}, #1",
+            "bne 2b",
+            t = inout(reg) taps.offsets.as_ptr() => _,
+            p = in(reg) plane.as_ptr(),
+            o = inout(reg) out.as_mut_ptr() => _,
+            n = inout(reg) n => _,
+            a = out(reg) _,
+            b = out(reg) _,
+            c = out(reg) _,
+            d = out(reg) _,
+            options(nostack),
+        );
+    }
+    true
+}
+
 /// [`dot_pair`] for one row.
 #[inline(never)]
 pub(super) fn dot(w: &[u8], xq: &[u32]) -> i32 {

@@ -6,12 +6,12 @@
 //! for them and the CPU has them, the VNNI blocks of `conv2d_vnni.rs` (four positions
 //! against four channels) at [`Level::AvxVnni`] and [`Level::Avx512Vnni`], and with the
 //! `dsp` feature on ARM the SXTB16 / SMLAD ones of [`super::arm`] (what the
-//! Cortex-M4 firmware runs). All give the same int32 accumulators and the
+//! Cortex-M4 firmware runs; `conv2d_dsp.rs`). All give the same int32 accumulators and the
 //! same int8 outputs.
 
 use super::requant::requant;
 
-#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+#[cfg(target_arch = "x86_64")]
 use super::patch::{Checked, OUTPUT, PATCH, checked, gather};
 #[cfg(target_arch = "x86_64")]
 use super::patch::{GROUP, POSITIONS, fold_bias};
@@ -99,9 +99,40 @@ pub(crate) fn conv2d(
 }
 
 /// [`conv2d`] with the multiply-accumulate loops of `level` (a level this
-/// machine does not support runs the scalar kernel). Bit for bit the same
-/// outputs.
+/// machine does not support runs the scalar kernel), then every output
+/// below `floor` raised to it: a ReLU that follows the layer, fused (its
+/// zero point; `i8::MIN` for none). Bit for bit [`conv2d`]'s outputs, then
+/// [`relu`](super::relu)'s.
 pub(crate) fn conv2d_at(
+    level: Level,
+    s: &Conv2dShape,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    col: &mut [i8],
+    out: &mut [i8],
+    floor: i8,
+) -> Result<()> {
+    // The DSP path raises its outputs as it writes them.
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    if super::conv2d_dsp::conv2d_dsp(s, lin, input, col, out, floor)? {
+        return Ok(());
+    }
+    unfused(level, s, lin, input, col, out)?;
+    if floor > i8::MIN {
+        let n = s
+            .positions()
+            .and_then(|p| p.checked_mul(s.out_c))
+            .ok_or(Error::SizeOverflow)?;
+        let out = out.get_mut(..n).ok_or(Error::KernelLength {
+            what: "int8 conv2d output",
+        })?;
+        super::relu(out, i32::from(floor));
+    }
+    Ok(())
+}
+
+/// [`conv2d_at`]'s convolution, without the floor.
+fn unfused(
     level: Level,
     s: &Conv2dShape,
     lin: &QLinear<'_>,
@@ -121,179 +152,8 @@ pub(crate) fn conv2d_at(
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = level;
-    #[cfg(all(target_arch = "arm", feature = "dsp"))]
-    return conv2d_dsp(s, lin, input, col, out);
-    #[cfg(not(all(target_arch = "arm", feature = "dsp")))]
     conv2d(s, lin, input, col, out)
 }
-
-/// Patch bytes the DSP path expands on the stack (to int16 pairs: 2 KiB);
-/// a longer patch runs the scalar kernel.
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-const DSP_PATCH: usize = 1024;
-
-/// Output channels whose output stages the DSP path prepares at once (even).
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-const DSP_GROUP: usize = 16;
-
-/// Output positions whose sums the DSP path keeps (with [`DSP_GROUP`]: 1 KiB
-/// of stack) before requantising them a channel at a time.
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-const DSP_POSITIONS: usize = 16;
-
-/// [`conv2d`] with SXTB16 / SMLAD dot products ([`super::arm`]), for an
-/// ARMv7E-M core (the `dsp` feature) and an int8 input zero point.
-///
-/// Per output position the patch is gathered and expanded once to int16
-/// pairs of `x - zp` (so padding taps, which hold `zp`, are zeros). Four
-/// positions at a time are dotted with each channel's weight row
-/// ([`arm::dot_four`](super::arm::dot_four), for patches of at most 168
-/// whole taps); the rest one position at a time, two channels' rows at a
-/// time. The last `k mod 4` taps are added one by one. The sums of up to [`DSP_POSITIONS`] positions are
-/// then requantised a channel at a time, with each channel's output stage
-/// prepared once per call ([`Prepared`](super::requant::Prepared): the
-/// scalar requantisation's bits).
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-fn conv2d_dsp(
-    s: &Conv2dShape,
-    lin: &QLinear<'_>,
-    input: &[i8],
-    col: &mut [i8],
-    out: &mut [i8],
-) -> Result<()> {
-    use super::arm;
-    use super::requant::Prepared;
-    let Checked {
-        ow,
-        k,
-        plane,
-        x,
-        weight,
-        outputs,
-    } = checked(s, lin, input, col.len(), out.len())?;
-    let zp = lin.in_zp;
-    if k == 0 || k > DSP_PATCH || plane == 0 || !(-128..=127).contains(&zp) {
-        return conv2d(s, lin, input, col, out);
-    }
-    let out = out.get_mut(..outputs).ok_or(OUTPUT)?;
-    let patch = col.get_mut(..k).ok_or(PATCH)?;
-    let whole = k - k % 4;
-    // One position's expanded patch, or four positions' (`arm::dot_four`'s
-    // rows of `QUAD_WORDS`) where they fit.
-    let mut expanded = [0u32; DSP_PATCH / 2];
-    let quads = whole / 2 <= arm::QUAD_WORDS;
-    let mut tails = [[0i8; 3]; 4];
-    let pad = zp as i8;
-    let bound = super::requant::sum_bound(k);
-    let mut stages = [Prepared::ZERO; DSP_GROUP];
-    let mut biases = [0i32; DSP_GROUP];
-    // sums[c * DSP_POSITIONS + j]: channel `c0 + c`, position `p0 + j`.
-    let mut sums = [0i32; DSP_GROUP * DSP_POSITIONS];
-    let mut c0 = 0;
-    while c0 < s.out_c {
-        let n = DSP_GROUP.min(s.out_c - c0);
-        let rows = weight.get(c0 * k..(c0 + n) * k).ok_or(WEIGHT)?;
-        for (j, (st, b)) in stages.iter_mut().zip(biases.iter_mut()).take(n).enumerate() {
-            *st = Prepared::new(lin, c0 + j, bound)?;
-            *b = lin.bias.get(c0 + j).ok_or(BIAS)?;
-        }
-        let (stages, biases) = (stages.get(..n).ok_or(BIAS)?, biases.get(..n).ok_or(BIAS)?);
-        let outs = out.get_mut(c0 * plane..(c0 + n) * plane).ok_or(OUTPUT)?;
-        let mut p0 = 0;
-        while p0 < plane {
-            let m = DSP_POSITIONS.min(plane - p0);
-            let mut j = 0;
-            while quads && j + 4 <= m {
-                let quad_x = expanded
-                    .as_chunks_mut::<{ arm::QUAD_WORDS }>()
-                    .0
-                    .first_chunk_mut::<4>()
-                    .ok_or(PATCH)?;
-                for (i, (xq, t)) in quad_x.iter_mut().zip(tails.iter_mut()).enumerate() {
-                    let p = p0 + j + i;
-                    gather(s, x, [p / ow, p % ow], pad, patch)?;
-                    arm::expand(patch, zp, xq);
-                    for (t, &v) in t.iter_mut().zip(patch.get(whole..).unwrap_or(&[])) {
-                        *t = v;
-                    }
-                }
-                for (row, acc) in rows
-                    .chunks_exact(k)
-                    .zip(sums.chunks_exact_mut(DSP_POSITIONS))
-                {
-                    let d = arm::dot_four(row, quad_x, whole / 4);
-                    let acc = acc.get_mut(j..j + 4).ok_or(BIAS)?;
-                    for ((a, d), t) in acc.iter_mut().zip(d).zip(&tails) {
-                        *a = d.wrapping_add(tail_dot(row, whole, t, zp));
-                    }
-                }
-                j += 4;
-            }
-            for j in j..m {
-                let p = p0 + j;
-                let xq = expanded.get_mut(..whole / 2).ok_or(PATCH)?;
-                gather(s, x, [p / ow, p % ow], pad, patch)?;
-                arm::expand(patch, zp, xq);
-                let xq = &*xq;
-                let tail = patch.get(whole..).unwrap_or(&[]);
-                let tail_dot = |row: &[u8]| tail_dot(row, whole, tail, zp);
-                let mut pairs = rows.chunks_exact(2 * k);
-                let mut accs = sums.chunks_exact_mut(2 * DSP_POSITIONS);
-                for (two, a) in pairs.by_ref().zip(accs.by_ref()) {
-                    let (r0, r1) = two.split_at(k);
-                    let (d0, d1) = arm::dot_pair(r0, r1, xq);
-                    let (a0, a1) = a.split_at_mut(DSP_POSITIONS);
-                    *a0.get_mut(j).ok_or(BIAS)? = d0.wrapping_add(tail_dot(r0));
-                    *a1.get_mut(j).ok_or(BIAS)? = d1.wrapping_add(tail_dot(r1));
-                }
-                if let (Some(row), Some(a)) = (pairs.remainder().get(..k), accs.next()) {
-                    *a.get_mut(j).ok_or(BIAS)? = arm::dot(row, xq).wrapping_add(tail_dot(row));
-                }
-            }
-            // One channel at a time over the block's positions, so that its
-            // stage stays in registers and its outputs are contiguous.
-            for (((st, &b), dst), acc) in stages
-                .iter()
-                .zip(biases)
-                .zip(outs.chunks_exact_mut(plane))
-                .zip(sums.chunks_exact(DSP_POSITIONS))
-            {
-                st.apply_all(
-                    b,
-                    acc.get(..m).ok_or(BIAS)?,
-                    dst.get_mut(p0..).ok_or(OUTPUT)?,
-                );
-            }
-            p0 += m;
-        }
-        c0 += n;
-    }
-    Ok(())
-}
-
-/// `sum_i w[i] * (x[i] - zp)` over the taps of `row` from `whole` on (the
-/// `k mod 4` that the DSP dot products leave) and the patch's values there,
-/// `tail`, wrapping.
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-#[inline(always)]
-fn tail_dot(row: &[u8], whole: usize, tail: &[i8], zp: i32) -> i32 {
-    row.get(whole..)
-        .unwrap_or(&[])
-        .iter()
-        .zip(tail)
-        .fold(0i32, |a, (&w, &v)| {
-            a.wrapping_add(i32::from(w as i8) * (i32::from(v) - zp))
-        })
-}
-
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-const WEIGHT: Error = Error::KernelLength {
-    what: "int8 conv2d weight",
-};
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-const BIAS: Error = Error::KernelLength {
-    what: "int8 conv2d bias",
-};
 
 /// Requantise the accumulators of positions `p0..p0 + m` (`acc[j * GROUP +
 /// c]`: position `p0 + j`, channel `c`) into `outs` (`plane` outputs per
@@ -445,7 +305,9 @@ mod tests {
         col: &mut [i8],
         out: &mut [i8],
     ) -> Result<()> {
-        testing::at_every_level(out, |level, out| conv2d_at(level, s, lin, x, col, out))
+        testing::at_every_level(out, |level, out| {
+            conv2d_at(level, s, lin, x, col, out, i8::MIN)
+        })
     }
 
     fn shape(

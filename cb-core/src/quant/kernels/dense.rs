@@ -19,17 +19,18 @@ const BLOCK: usize = 16;
 /// `j < outputs`, [`BLOCK`] outputs at a time with wrapping int32
 /// accumulators, as TFLM.
 pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-    dense_from(0, lin, input, outputs, out)
+    dense_from(0, lin, input, outputs, out, i8::MIN)
 }
 
 /// [`dense`] for outputs `first..outputs` only (the SIMD kernels' leftover
-/// outputs).
+/// outputs), each raised to at least `floor` (see [`dense_at`]).
 fn dense_from(
     first: usize,
     lin: &QLinear<'_>,
     input: &[i8],
     outputs: usize,
     out: &mut [i8],
+    floor: i8,
 ) -> Result<()> {
     let mut o0 = first;
     while o0 < outputs {
@@ -56,7 +57,7 @@ fn dense_from(
         for (j, &a) in acc.iter().take(n).enumerate() {
             *out.get_mut(o0 + j).ok_or(Error::KernelLength {
                 what: "int8 dense output",
-            })? = requant(a, lin, o0 + j)?;
+            })? = requant(a, lin, o0 + j)?.max(floor);
         }
         o0 += n;
     }
@@ -64,9 +65,35 @@ fn dense_from(
 }
 
 /// [`dense`] with the multiply-accumulate loop of `level` (a level this
-/// machine does not support runs the scalar kernel). Bit for bit the same
-/// outputs.
+/// machine does not support runs the scalar kernel), then every output
+/// below `floor` raised to it: a ReLU that follows the layer, fused (its
+/// zero point; `i8::MIN` for none). Bit for bit [`dense`]'s outputs, then
+/// [`relu`](super::relu)'s.
 pub(crate) fn dense_at(
+    level: Level,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    outputs: usize,
+    out: &mut [i8],
+    floor: i8,
+) -> Result<()> {
+    // The DSP path raises its outputs as it writes them.
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    if (-128..=127).contains(&lin.in_zp) {
+        return dense_dsp(lin, input, outputs, out, floor);
+    }
+    unfused(level, lin, input, outputs, out)?;
+    if floor > i8::MIN {
+        let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
+            what: "int8 dense output",
+        })?;
+        super::relu(out, i32::from(floor));
+    }
+    Ok(())
+}
+
+/// [`dense_at`]'s layer, without the floor.
+fn unfused(
     level: Level,
     lin: &QLinear<'_>,
     input: &[i8],
@@ -83,10 +110,6 @@ pub(crate) fn dense_at(
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = level;
-    #[cfg(all(target_arch = "arm", feature = "dsp"))]
-    if (-128..=127).contains(&lin.in_zp) {
-        return dense_dsp(lin, input, outputs, out);
-    }
     dense(lin, input, outputs, out)
 }
 
@@ -95,14 +118,25 @@ pub(crate) fn dense_at(
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 const DSP_PAIRS: usize = 512;
 
+/// The smaller packing buffer of the DSP path (256 bytes, enough for a
+/// head on 64 features).
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+const FEW_PAIRS: usize = 64;
+
 /// [`dense`] with SMLAD sums of four outputs over two inputs at a time
 /// ([`super::arm::dense_quad`]), for an ARMv7E-M core (the `dsp` feature)
 /// and an int8 input zero point (so `x - zp` fits an int16 half). The inputs
 /// minus the zero point are packed in pairs once per call; an odd last
 /// input and the last `outputs mod 4` outputs are added one by one. Then
-/// the scalar requantisation.
+/// the scalar requantisation, and `floor` as in [`dense_at`].
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
-fn dense_dsp(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
+fn dense_dsp(
+    lin: &QLinear<'_>,
+    input: &[i8],
+    outputs: usize,
+    out: &mut [i8],
+    floor: i8,
+) -> Result<()> {
     use super::arm;
     let n_in = input.len();
     let needed = n_in.checked_mul(outputs).ok_or(Error::SizeOverflow)?;
@@ -113,10 +147,18 @@ fn dense_dsp(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) ->
         what: "int8 dense output",
     })?;
     if n_in / 2 > DSP_PAIRS || outputs == 0 {
-        return dense(lin, input, outputs, out);
+        return dense_from(0, lin, input, outputs, out, floor);
     }
     let zp = lin.in_zp;
-    let mut packed = [0u32; DSP_PAIRS];
+    // Zeroed only as large as needed (a head's 32 pairs, or the most).
+    let (mut few, mut many);
+    let packed: &mut [u32] = if n_in / 2 <= FEW_PAIRS {
+        few = [0u32; FEW_PAIRS];
+        &mut few
+    } else {
+        many = [0u32; DSP_PAIRS];
+        &mut many
+    };
     let (two, odd) = input.as_chunks::<2>();
     let xp = packed.get_mut(..two.len()).ok_or(Error::SizeOverflow)?;
     for (p, x) in xp.iter_mut().zip(two) {
@@ -148,10 +190,10 @@ fn dense_dsp(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) ->
             }
             *out.get_mut(o + j).ok_or(Error::KernelLength {
                 what: "int8 dense output",
-            })? = requant(acc, lin, o + j)?;
+            })? = requant(acc, lin, o + j)?.max(floor);
         }
     }
-    dense_from(4 * quads, lin, input, outputs, out)
+    dense_from(4 * quads, lin, input, outputs, out, floor)
 }
 
 /// [`dense`] with AVX2 sums ([`super::x86::dense_block`]: 64, 32 or 16
@@ -295,7 +337,9 @@ mod tests {
     /// outputs (each level starts from differently filled outputs). Returns
     /// that result.
     fn at_every_level(lin: &QLinear<'_>, x: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-        testing::at_every_level(out, |level, out| dense_at(level, lin, x, outputs, out))
+        testing::at_every_level(out, |level, out| {
+            dense_at(level, lin, x, outputs, out, i8::MIN)
+        })
     }
 
     /// The product written out: an exact accumulator per output, then the

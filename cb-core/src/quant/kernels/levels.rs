@@ -12,6 +12,7 @@
 
 extern crate std;
 
+use super::activation::relu;
 use super::conv2d::{conv2d, conv2d_at};
 use super::dense::{dense, dense_at};
 use crate::blob::Requant;
@@ -148,16 +149,30 @@ fn random_shape(rng: &mut StdRng) -> Conv2dShape {
     }
 }
 
-/// Every level against the scalar kernel on one conv layer.
+/// The floor of a ReLU fused into a layer with output zero point `zp`
+/// (what the forward pass passes), clamped into int8.
+fn fused_floor(zp: i32) -> i8 {
+    zp.clamp(-128, 127) as i8
+}
+
+/// Every level against the scalar kernel on one conv layer, without a
+/// floor and with a fused ReLU's (against the scalar kernel, then
+/// [`relu`]).
 fn check_conv(s: &Conv2dShape, l: &Layer, x: &[i8], what: &str) {
     let n = s.out_c * s.positions().unwrap();
     let mut col = vec![0i8; s.patch_len().unwrap()];
     let mut want = vec![0i8; n];
     conv2d(s, &l.lin(), x, &mut col, &mut want).unwrap();
+    let floor = fused_floor(l.out_zp);
+    let mut raised = want.clone();
+    relu(&mut raised, i32::from(floor));
     for level in crate::simd::supported() {
         let mut got = vec![0x55i8; n];
-        conv2d_at(level, s, &l.lin(), x, &mut col, &mut got).unwrap();
+        conv2d_at(level, s, &l.lin(), x, &mut col, &mut got, i8::MIN).unwrap();
         assert_eq!(got, want, "{} {what}: {s:?}", level.name());
+        let mut got = vec![0x55i8; n];
+        conv2d_at(level, s, &l.lin(), x, &mut col, &mut got, floor).unwrap();
+        assert_eq!(got, raised, "{} {what}, floor {floor}: {s:?}", level.name());
     }
 }
 
@@ -165,10 +180,21 @@ fn check_conv(s: &Conv2dShape, l: &Layer, x: &[i8], what: &str) {
 fn check_dense(inputs: usize, outputs: usize, l: &Layer, x: &[i8], what: &str) {
     let mut want = vec![0i8; outputs];
     dense(&l.lin(), x, outputs, &mut want).unwrap();
+    let floor = fused_floor(l.out_zp);
+    let mut raised = want.clone();
+    relu(&mut raised, i32::from(floor));
     for level in crate::simd::supported() {
         let mut got = vec![0x55i8; outputs];
-        dense_at(level, &l.lin(), x, outputs, &mut got).unwrap();
+        dense_at(level, &l.lin(), x, outputs, &mut got, i8::MIN).unwrap();
         assert_eq!(got, want, "{} {what}: {inputs} x {outputs}", level.name());
+        let mut got = vec![0x55i8; outputs];
+        dense_at(level, &l.lin(), x, outputs, &mut got, floor).unwrap();
+        assert_eq!(
+            got,
+            raised,
+            "{} {what}, floor {floor}: {inputs} x {outputs}",
+            level.name()
+        );
     }
 }
 

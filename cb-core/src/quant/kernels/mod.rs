@@ -25,6 +25,8 @@ mod activation;
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 mod arm;
 mod conv2d;
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+mod conv2d_dsp;
 #[cfg(target_arch = "x86_64")]
 mod conv2d_vnni;
 mod dense;

@@ -122,21 +122,105 @@ impl Prepared {
         })
     }
 
-    /// `out[i] = self.apply(bias + sums[i])` over the shorter of the two,
+    /// `out[i] = max(self.apply(bias + sums[i]), floor)` over the shorter of
+    /// the two (`floor` is a fused ReLU's zero point, `i8::MIN` for none),
     /// with the stage's constants held in registers for the whole loop (out
     /// of line for that: inlined into the kernel, five of them were reloaded
     /// from the stack per output).
     #[cfg(all(target_arch = "arm", feature = "dsp"))]
     #[inline(never)]
-    pub(super) fn apply_all(&self, bias: i32, sums: &[i32], out: &mut [i8]) {
+    pub(super) fn apply_all(&self, bias: i32, sums: &[i32], out: &mut [i8], floor: i8) {
         let st = *self;
-        if st.general.is_none() {
+        if st.general.is_none() && st.right > 0 {
+            st.short_dsp(bias, sums, out, floor);
+        } else if st.general.is_none() {
             for (o, &a) in out.iter_mut().zip(sums) {
-                *o = to_int8(st.short(bias.wrapping_add(a)), st.out_zp);
+                *o = to_int8(st.short(bias.wrapping_add(a)), st.out_zp).max(floor);
             }
         } else {
             for (o, &a) in out.iter_mut().zip(sums) {
-                *o = st.apply(bias.wrapping_add(a));
+                *o = st.apply(bias.wrapping_add(a)).max(floor);
+            }
+        }
+    }
+
+    /// [`Prepared::apply_all`]'s short form with a right shift (`right >=
+    /// 1`, so `negative` is -1 and `(x >> 31) & negative` is `x >> 31`) as
+    /// one loop of inline assembly: `SMMULR`, the rounding as two adds and
+    /// an arithmetic shift, `QADD` of the zero point (the saturating add),
+    /// `SSAT` (the int8 clamp), and the floor's compare only where there is
+    /// a floor: 12 instructions per output, 15 with a floor, where the
+    /// compiler's loop took 19 (it kept the rounding as a conditional add
+    /// and re-extended the floor and the clamped value every pass).
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    fn short_dsp(&self, bias: i32, sums: &[i32], out: &mut [i8], floor: i8) {
+        let n = sums.len().min(out.len());
+        if n == 0 || self.right == 0 || self.general.is_some() {
+            return;
+        }
+        // SAFETY: each of the `n >= 1` passes reads one word of `sums` and
+        // writes one byte of `out`, both at most `n` long; only registers
+        // are written besides; `subs` and `cmp` clobber the flags (QADD's Q
+        // flag is not read).
+        unsafe {
+            if floor == i8::MIN {
+                core::arch::asm!(
+                    "2:",
+                    "ldr {a}, [{s}], #4",
+                    "add {a}, {a}, {b}",
+                    "lsl {a}, {a}, #1",
+                    "smmulr {a}, {a}, {m}",
+                    "add {t}, {a}, {u}",
+                    "add {t}, {t}, {a}, asr #31",
+                    "asr {t}, {t}, {r}",
+                    "qadd {t}, {t}, {z}",
+                    "ssat {t}, #8, {t}",
+                    "strb {t}, [{o}], #1",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    s = inout(reg) sums.as_ptr() => _,
+                    o = inout(reg) out.as_mut_ptr() => _,
+                    n = inout(reg) n => _,
+                    b = in(reg) bias,
+                    m = in(reg) self.multiplier,
+                    u = in(reg) self.nudge,
+                    r = in(reg) self.right,
+                    z = in(reg) self.out_zp,
+                    a = out(reg) _,
+                    t = out(reg) _,
+                    options(nostack),
+                );
+            } else {
+                core::arch::asm!(
+                    "2:",
+                    "ldr {a}, [{s}], #4",
+                    "add {a}, {a}, {b}",
+                    "lsl {a}, {a}, #1",
+                    "smmulr {a}, {a}, {m}",
+                    "add {t}, {a}, {u}",
+                    "add {t}, {t}, {a}, asr #31",
+                    "asr {t}, {t}, {r}",
+                    "qadd {t}, {t}, {z}",
+                    "ssat {t}, #8, {t}",
+                    "cmp {t}, {f}",
+                    "it lt",
+                    "movlt {t}, {f}",
+                    "strb {t}, [{o}], #1",
+                    "subs {n}, {n}, #1",
+                    "bne 2b",
+                    s = inout(reg) sums.as_ptr() => _,
+                    o = inout(reg) out.as_mut_ptr() => _,
+                    n = inout(reg) n => _,
+                    b = in(reg) bias,
+                    m = in(reg) self.multiplier,
+                    u = in(reg) self.nudge,
+                    r = in(reg) self.right,
+                    z = in(reg) self.out_zp,
+                    f = in(reg) i32::from(floor),
+                    a = out(reg) _,
+                    t = out(reg) _,
+                    options(nostack),
+                );
             }
         }
     }
@@ -288,6 +372,39 @@ mod tests {
             p.apply(i32::MIN),
             to_int8(multiply_by_quantized_multiplier(i32::MIN, min), -3)
         );
+    }
+
+    /// `apply_all` (the assembly loop for right shifts, the Rust one
+    /// otherwise) is `apply` per output, then the floor.
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    #[test]
+    fn apply_all_is_apply_per_output_then_the_floor() {
+        extern crate std;
+        let scales = [0.999, 0.5, 0.3, 1e-2, 3.7e-3, 1e-4, 6e-7, 1e-9, 4.2, 0.0];
+        let bias = [0, 12_345, -777, 1 << 20, -(1 << 20), 5, -5, 0, 99, -99];
+        let mut g = crate::quant::kernels::testing::Int8s::new(11);
+        let accs = crate::quant::kernels::testing::edge_accumulators(&mut g, 4_000);
+        for out_zp in [-128, -3, 100] {
+            let f = Fixture::new(&[], &bias, &scales, 0, out_zp);
+            let lin = f.lin();
+            for (c, &b) in bias.iter().enumerate() {
+                let bound = (1u64 << 30) - 1 - u64::from(b.unsigned_abs());
+                let p = Prepared::new(&lin, c, Some(bound)).unwrap();
+                let sums: std::vec::Vec<i32> = accs
+                    .iter()
+                    .copied()
+                    .filter(|a| u64::from(a.unsigned_abs()) <= bound)
+                    .collect();
+                for floor in [i8::MIN, -3, 0, 50, 127] {
+                    let mut got = std::vec![0x55i8; sums.len()];
+                    p.apply_all(b, &sums, &mut got, floor);
+                    for (i, (&a, &o)) in sums.iter().zip(&got).enumerate() {
+                        let want = p.apply(b.wrapping_add(a)).max(floor);
+                        assert_eq!(o, want, "zp {out_zp} c {c} floor {floor} #{i} acc {a}");
+                    }
+                }
+            }
+        }
     }
 
     #[test]
