@@ -95,10 +95,154 @@ pub fn forward(
 /// pixel under kernel tap `(ky, kx)` of channel `ic` for output position
 /// `q * NR + j` (zero for padding and for lanes past the last position).
 ///
-/// Lanes whose receptive field lies inside the input (all of them without
-/// padding) copy each kernel row as one contiguous run; only lanes on a padded
-/// border test every tap.
+/// A padded layer whose zero-padded input fits [`PADDED`] floats is packed
+/// from a zero-padded copy of its input (written once per call), so that
+/// every lane's receptive field lies inside and each kernel row is one
+/// contiguous run; on the Cortex-M4 the tap-by-tap border lanes cost as
+/// many instructions as the matrix product. Other layers go through
+/// [`pack_general`]. Both put the same values in the same places.
 fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
+    if shape.padding == [0, 0] {
+        return pack_inside(shape, input, packed);
+    }
+    let Some((padded_shape, len)) = padded(shape) else {
+        return pack_general(shape, input, packed);
+    };
+    // Zeroed only at the size used; the zeros are the padding.
+    let (mut small, mut large);
+    let buf: &mut [f32] = if len <= SMALL_PADDED {
+        small = [0f32; SMALL_PADDED];
+        &mut small
+    } else {
+        large = [0f32; PADDED];
+        &mut large
+    };
+    let buf = buf.get_mut(..len).ok_or(Error::SizeOverflow)?;
+    let plane = shape
+        .in_h
+        .checked_mul(shape.in_w)
+        .ok_or(Error::SizeOverflow)?;
+    let input_len = plane.checked_mul(shape.in_c).ok_or(Error::SizeOverflow)?;
+    let input = input.get(..input_len).ok_or(Error::KernelLength {
+        what: "conv2d input",
+    })?;
+    let [ph, pw] = shape.padding;
+    let wp = padded_shape.in_w;
+    let area = padded_shape.in_h * wp;
+    for (dst, src) in buf
+        .chunks_exact_mut(area)
+        .zip(input.chunks_exact(plane.max(1)))
+    {
+        for (y, line) in src.chunks_exact(shape.in_w.max(1)).enumerate() {
+            let at = (y + ph) * wp + pw;
+            let d = dst
+                .get_mut(at..at + shape.in_w)
+                .ok_or(Error::KernelLength {
+                    what: "conv2d padded input",
+                })?;
+            d.copy_from_slice(line);
+        }
+    }
+    pack_inside(&padded_shape, buf, packed)
+}
+
+/// [`pack_patches`] for a layer without padding: on 32-bit ARM through a
+/// table of the taps' offsets ([`taps::gather_lanes`](super::taps::gather_lanes))
+/// where the patch fits [`TABLE`] taps and the positions fill whole panels,
+/// otherwise [`pack_general`].
+fn pack_inside(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
+    #[cfg(target_arch = "arm")]
+    if pack_table(shape, input, packed)? {
+        return Ok(());
+    }
+    pack_general(shape, input, packed)
+}
+
+/// Taps of [`pack_table`]'s offset table (1,152 bytes of stack).
+#[cfg(target_arch = "arm")]
+const TABLE: usize = 288;
+
+/// [`pack_inside`] through a tap table, or `Ok(false)` for a layer it does
+/// not take (see there).
+#[cfg(target_arch = "arm")]
+fn pack_table(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<bool> {
+    use super::taps::{Taps, gather_lanes};
+    let (Some([_, ow]), Some(k), Some(positions)) =
+        (shape.out_hw(), shape.patch_len(), shape.positions())
+    else {
+        return Err(Error::SizeOverflow);
+    };
+    let [kh, kw] = shape.kernel;
+    let area = shape
+        .in_h
+        .checked_mul(shape.in_w)
+        .ok_or(Error::SizeOverflow)?;
+    let input_len = area.checked_mul(shape.in_c).ok_or(Error::SizeOverflow)?;
+    if k == 0 || k > TABLE || !positions.is_multiple_of(NR) || shape.padding != [0, 0] {
+        return Ok(false);
+    }
+    let input = input.get(..input_len).ok_or(Error::KernelLength {
+        what: "conv2d input",
+    })?;
+    let mut table = [0u32; TABLE];
+    let offsets = table.get_mut(..k).ok_or(Error::SizeOverflow)?;
+    for (t, o) in offsets.iter_mut().enumerate() {
+        let (c, r) = (t / (kh * kw), t % (kh * kw));
+        let at = c * area + (r / kw) * shape.in_w + r % kw;
+        *o = u32::try_from(4 * at).map_err(|_| Error::SizeOverflow)?;
+    }
+    let Some(taps) = Taps::new(offsets, 4) else {
+        return Ok(false);
+    };
+    let [sh, sw] = shape.stride;
+    let panels = packed
+        .get_mut(..positions / NR * k)
+        .ok_or(Error::KernelLength {
+            what: "conv2d packed patch",
+        })?;
+    for (q, panel) in panels.chunks_exact_mut(k).enumerate() {
+        let bases: [usize; NR] = core::array::from_fn(|j| {
+            let p = q * NR + j;
+            (p / ow) * sh * shape.in_w + (p % ow) * sw
+        });
+        if !gather_lanes(input, bases, &taps, panel) {
+            return Err(Error::KernelLength {
+                what: "conv2d input row",
+            });
+        }
+    }
+    Ok(true)
+}
+
+/// Floats of [`pack_patches`]'s larger padded-input buffer (8 KiB of
+/// stack): the Treasure Hunt networks' second layer (8 x 14 x 14) and
+/// MNIST-sized inputs fit.
+const PADDED: usize = 2048;
+
+/// The smaller buffer (4 KiB; a 1 x 26 x 26 first layer), zeroed instead of
+/// the larger where it is enough.
+const SMALL_PADDED: usize = 1024;
+
+/// `shape` on its zero-padded input (the same output positions, no
+/// padding) and that input's length, if it fits [`PADDED`].
+fn padded(shape: &Conv2dShape) -> Option<(Conv2dShape, usize)> {
+    let [ph, pw] = shape.padding;
+    let in_h = shape.in_h.checked_add(ph.checked_mul(2)?)?;
+    let in_w = shape.in_w.checked_add(pw.checked_mul(2)?)?;
+    let len = shape.in_c.checked_mul(in_h)?.checked_mul(in_w)?;
+    let s = Conv2dShape {
+        in_h,
+        in_w,
+        padding: [0, 0],
+        ..*shape
+    };
+    (len <= PADDED && s.out_hw() == shape.out_hw()).then_some((s, len))
+}
+
+/// [`pack_patches`] on the input as it is: lanes whose receptive field lies
+/// inside the input (all of them without padding) copy each kernel row as
+/// one contiguous run; only lanes on a padded border test every tap.
+fn pack_general(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
     let [out_h, out_w] = shape.out_hw().ok_or(Error::SizeOverflow)?;
     let k = shape.patch_len().ok_or(Error::SizeOverflow)?;
     // Checked here, once: every index below is bounded by these products.
@@ -289,6 +433,59 @@ mod tests {
             padding: [1, 1],
         };
         assert_eq!(shape.out_hw(), None);
+    }
+
+    /// Packing from the zero-padded copy (and, on 32-bit ARM, through the
+    /// tap table) puts the same bits in the same panels as the general
+    /// packing, on padded layers that fit the buffer and (through the
+    /// general path) on ones that do not.
+    #[test]
+    fn the_padded_copy_packs_what_the_general_path_packs() {
+        extern crate std;
+        use std::vec;
+        let mut seed = 7u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed
+        };
+        let (mut fitted, mut tabled) = (0, 0);
+        for case in 0..300 {
+            let k = 1 + (next() % 5) as usize;
+            let shape = Conv2dShape {
+                in_c: 1 + (next() % 9) as usize,
+                in_h: 1 + (next() % 30) as usize,
+                in_w: 1 + (next() % 30) as usize,
+                out_c: 1,
+                kernel: [k, 1 + (next() % 5) as usize],
+                stride: [1 + (next() % 3) as usize, 1 + (next() % 3) as usize],
+                padding: [(next() % 4) as usize, (next() % 4) as usize],
+            };
+            let (Some(n), Some(kk)) = (shape.positions(), shape.patch_len()) else {
+                continue;
+            };
+            let fits = padded(&shape).is_some();
+            fitted += usize::from(shape.padding != [0, 0] && fits);
+            // The conditions under which 32-bit ARM packs through the tap
+            // table (`pack_table`), on the input or its padded copy.
+            let inside = shape.padding == [0, 0] || fits;
+            tabled += usize::from(inside && n % NR == 0 && kk <= 288);
+            let x: std::vec::Vec<f32> = (0..shape.in_c * shape.in_h * shape.in_w)
+                .map(|_| next() as f32 / 7.0 - 3e8)
+                .collect();
+            let panels = n.div_ceil(NR) * kk;
+            let mut want = vec![[f32::NAN; NR]; panels];
+            let mut got = vec![[f32::NAN; NR]; panels];
+            pack_general(&shape, &x, &mut want).unwrap();
+            pack_patches(&shape, &x, &mut got).unwrap();
+            let bits = |p: &[[f32; NR]]| -> std::vec::Vec<u32> {
+                p.iter().flatten().map(|v| v.to_bits()).collect()
+            };
+            assert_eq!(bits(&got), bits(&want), "case {case}: {shape:?}");
+        }
+        assert!(fitted > 50, "only {fitted} cases took the padded copy");
+        assert!(tabled > 20, "only {tabled} cases fit the tap table");
     }
 
     #[test]

@@ -18,5 +18,7 @@ pub mod gemm;
 #[cfg(target_arch = "aarch64")]
 mod neon;
 mod panel;
+#[cfg(target_arch = "arm")]
+pub(crate) mod taps;
 #[cfg(target_arch = "x86_64")]
 mod x86;

@@ -198,43 +198,26 @@ pub(super) fn dot_four(w: &[u8], xq: &[[u32; QUAD_WORDS]; 4], groups: usize) -> 
     [a0, a1, a2, a3]
 }
 
-/// A table of byte offsets into an int16 plane, one per halfword of an
-/// expanded patch ([`gather_table`]), with the furthest byte it reaches, so
-/// that one length check per patch keeps every load in bounds.
-#[derive(Clone, Copy)]
-pub(super) struct Taps<'a> {
-    offsets: &'a [u32],
-    /// One past the last byte any offset reads (the offset plus 2).
-    reach: usize,
-}
+pub(super) use crate::kernels::taps::Taps;
 
-impl<'a> Taps<'a> {
-    /// The table, or `None` unless it has a positive multiple of four
-    /// entries.
-    pub(super) fn new(offsets: &'a [u32]) -> Option<Self> {
-        if offsets.is_empty() || !offsets.len().is_multiple_of(4) {
-            return None;
-        }
-        let far = offsets.iter().copied().max()?;
-        Some(Self {
-            offsets,
-            reach: usize::try_from(far).ok()?.checked_add(2)?,
-        })
-    }
-}
-
-/// `out`'s first `taps.offsets.len() / 2` words from the int16 plane
-/// `plane`: halfword `h` is the value at byte offset `taps.offsets[h]`,
+/// `out`'s first `taps.offsets().len() / 2` words from the int16 plane
+/// `plane`: halfword `h` is the value at byte offset `taps.offsets()[h]`,
 /// so the table decides the lane order (it is written in [`expand`]'s).
 /// Four taps per pass of the loop: two `LDRD`s of offsets, four `LDRH`s,
 /// two `PKHBT`s, one `STRD` and the loop's two (2.75 instructions per tap,
 /// where gathering the bytes and expanding them took about 20). Returns
 /// `false`, writing nothing, if the plane is shorter than the table
-/// reaches or `out` shorter than the patch.
+/// reaches, the table's length is not a multiple of four or `out` is
+/// shorter than the patch.
 #[inline(never)]
 pub(super) fn gather_table(plane: &[i16], taps: &Taps<'_>, out: &mut [u32]) -> bool {
-    let n = taps.offsets.len() / 4;
-    if plane.len().saturating_mul(2) < taps.reach || out.len() < 2 * n || n == 0 {
+    let offsets = taps.offsets();
+    let n = offsets.len() / 4;
+    if !taps.fits(0, plane.len().saturating_mul(2))
+        || !offsets.len().is_multiple_of(4)
+        || out.len() < 2 * n
+        || n == 0
+    {
         return false;
     }
     // SAFETY: pass `g < n` reads offsets `4g..4g + 4` (inside the table,
@@ -257,7 +240,7 @@ pub(super) fn gather_table(plane: &[i16], taps: &Taps<'_>, out: &mut [u32]) -> b
             "strd {a}, {c}, [{o}], #8",
             "subs {n}, {n}, #1",
             "bne 2b",
-            t = inout(reg) taps.offsets.as_ptr() => _,
+            t = inout(reg) offsets.as_ptr() => _,
             p = in(reg) plane.as_ptr(),
             o = inout(reg) out.as_mut_ptr() => _,
             n = inout(reg) n => _,

@@ -325,7 +325,7 @@ fn planar<'p, 't>(
             0
         };
     }
-    Ok(arm::Taps::new(table).map(|taps| (&*plane, taps, wp)))
+    Ok(arm::Taps::new(table, 2).map(|taps| (&*plane, taps, wp)))
 }
 
 const WEIGHT: Error = Error::KernelLength {
