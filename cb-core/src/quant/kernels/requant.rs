@@ -158,70 +158,49 @@ impl Prepared {
         if n == 0 || self.right == 0 || self.general.is_some() {
             return;
         }
-        // SAFETY: each of the `n >= 1` passes reads one word of `sums` and
-        // writes one byte of `out`, both at most `n` long; only registers
-        // are written besides; `subs` and `cmp` clobber the flags (QADD's Q
-        // flag is not read).
-        unsafe {
-            if floor == i8::MIN {
-                core::arch::asm!(
-                    "2:",
-                    "ldr {a}, [{s}], #4",
-                    "add {a}, {a}, {b}",
-                    "lsl {a}, {a}, #1",
-                    "smmulr {a}, {a}, {m}",
-                    "add {t}, {a}, {u}",
-                    "add {t}, {t}, {a}, asr #31",
-                    "asr {t}, {t}, {r}",
-                    "qadd {t}, {t}, {z}",
-                    "ssat {t}, #8, {t}",
-                    "strb {t}, [{o}], #1",
-                    "subs {n}, {n}, #1",
-                    "bne 2b",
-                    s = inout(reg) sums.as_ptr() => _,
-                    o = inout(reg) out.as_mut_ptr() => _,
-                    n = inout(reg) n => _,
-                    b = in(reg) bias,
-                    m = in(reg) self.multiplier,
-                    u = in(reg) self.nudge,
-                    r = in(reg) self.right,
-                    z = in(reg) self.out_zp,
-                    a = out(reg) _,
-                    t = out(reg) _,
-                    options(nostack),
-                );
-            } else {
-                core::arch::asm!(
-                    "2:",
-                    "ldr {a}, [{s}], #4",
-                    "add {a}, {a}, {b}",
-                    "lsl {a}, {a}, #1",
-                    "smmulr {a}, {a}, {m}",
-                    "add {t}, {a}, {u}",
-                    "add {t}, {t}, {a}, asr #31",
-                    "asr {t}, {t}, {r}",
-                    "qadd {t}, {t}, {z}",
-                    "ssat {t}, #8, {t}",
-                    "cmp {t}, {f}",
-                    "it lt",
-                    "movlt {t}, {f}",
-                    "strb {t}, [{o}], #1",
-                    "subs {n}, {n}, #1",
-                    "bne 2b",
-                    s = inout(reg) sums.as_ptr() => _,
-                    o = inout(reg) out.as_mut_ptr() => _,
-                    n = inout(reg) n => _,
-                    b = in(reg) bias,
-                    m = in(reg) self.multiplier,
-                    u = in(reg) self.nudge,
-                    r = in(reg) self.right,
-                    z = in(reg) self.out_zp,
-                    f = in(reg) i32::from(floor),
-                    a = out(reg) _,
-                    t = out(reg) _,
-                    options(nostack),
-                );
-            }
+        // One loop, with the floor's three instructions or without them.
+        macro_rules! stage {
+            ($($floor:literal,)* ; $($f:ident = $fv:expr)?) => {
+                // SAFETY: each of the `n >= 1` passes reads one word of
+                // `sums` and writes one byte of `out`, both at most `n` long;
+                // only registers are written besides; `subs` and `cmp`
+                // clobber the flags (QADD's Q flag is not read).
+                unsafe {
+                    core::arch::asm!(
+                        "2:",
+                        "ldr {a}, [{s}], #4",
+                        "add {a}, {a}, {b}",
+                        "lsl {a}, {a}, #1",
+                        "smmulr {a}, {a}, {m}",
+                        "add {t}, {a}, {u}",
+                        "add {t}, {t}, {a}, asr #31",
+                        "asr {t}, {t}, {r}",
+                        "qadd {t}, {t}, {z}",
+                        "ssat {t}, #8, {t}",
+                        $($floor,)*
+                        "strb {t}, [{o}], #1",
+                        "subs {n}, {n}, #1",
+                        "bne 2b",
+                        s = inout(reg) sums.as_ptr() => _,
+                        o = inout(reg) out.as_mut_ptr() => _,
+                        n = inout(reg) n => _,
+                        b = in(reg) bias,
+                        m = in(reg) self.multiplier,
+                        u = in(reg) self.nudge,
+                        r = in(reg) self.right,
+                        z = in(reg) self.out_zp,
+                        $($f = in(reg) $fv,)?
+                        a = out(reg) _,
+                        t = out(reg) _,
+                        options(nostack),
+                    )
+                }
+            };
+        }
+        if floor == i8::MIN {
+            stage!(;);
+        } else {
+            stage!("cmp {t}, {f}", "it lt", "movlt {t}, {f}", ; f = i32::from(floor));
         }
     }
 
