@@ -273,12 +273,14 @@ pub(super) fn dot(w: &[u8], xq: &[u32]) -> i32 {
 /// (zero where the weights are too short, which the caller's lengths rule
 /// out).
 ///
-/// One pass of the loop reads the four weights of row `2j` and of row
-/// `2j+1` as two words, splits each into its even and odd bytes
-/// (`SXTB16`), and multiplies each half by its input with `SMLAxy` (one 16 x
-/// 16 product, half-selected, wrapping 32-bit accumulate): 18 instructions
-/// per 8 multiply-accumulates, in registers. The compiler's schedule of the
-/// same arithmetic spilled and took 25.
+/// One pass of the loop takes two input pairs (one `LDRD`): for each, it
+/// reads the four weights of row `2j` and of row `2j+1` as words, splits
+/// each into its even and odd bytes (`SXTB16`), and multiplies each half by
+/// its input with `SMLAxy` (one 16 x 16 product, half-selected, wrapping
+/// 32-bit accumulate): 33 instructions per 16 multiply-accumulates, in
+/// registers (one pair per pass took 18 per 8; the compiler's schedule of
+/// the same arithmetic spilled and took 25). An odd last pair is added
+/// after the loop.
 #[inline(never)]
 pub(super) fn dense_quad(xp: &[u32], w: &[u8], outputs: usize, o: usize) -> [i32; 4] {
     let n = xp.len();
@@ -296,46 +298,82 @@ pub(super) fn dense_quad(xp: &[u32], w: &[u8], outputs: usize, o: usize) -> [i32
         return [0; 4];
     }
     let (mut a0, mut a1, mut a2, mut a3) = (0i32, 0i32, 0i32, 0i32);
-    // SAFETY: the loop runs `n >= 1` times; pass `j` reads `xp[j]` and the
-    // words at `w[2j * outputs + o..][..4]` and `w[(2j + 1) * outputs +
-    // o..][..4]`, all inside the slices by the check above (unaligned word
-    // loads are allowed on ARMv7-M). Only registers are written; the flags
-    // are clobbered by `subs`.
-    unsafe {
-        asm!(
-            "2:",
-            "ldr {p}, [{xp}], #4",
-            "ldr {u}, [{w}]",
-            "ldr {v}, [{w}, {s}]",
-            "add {w}, {w}, {s}, lsl #1",
-            "sxtb16 {t}, {u}",
-            "sxtb16 {u}, {u}, ror #8",
-            "smlabb {a0}, {t}, {p}, {a0}",
-            "smlatb {a2}, {t}, {p}, {a2}",
-            "smlabb {a1}, {u}, {p}, {a1}",
-            "smlatb {a3}, {u}, {p}, {a3}",
-            "sxtb16 {t}, {v}",
-            "sxtb16 {v}, {v}, ror #8",
-            "smlabt {a0}, {t}, {p}, {a0}",
-            "smlatt {a2}, {t}, {p}, {a2}",
-            "smlabt {a1}, {v}, {p}, {a1}",
-            "smlatt {a3}, {v}, {p}, {a3}",
-            "subs {n}, {n}, #1",
-            "bne 2b",
-            xp = inout(reg) xp.as_ptr() => _,
-            w = inout(reg) w.as_ptr().add(o) => _,
-            s = in(reg) outputs,
-            n = inout(reg) n => _,
-            a0 = inout(reg) a0,
-            a1 = inout(reg) a1,
-            a2 = inout(reg) a2,
-            a3 = inout(reg) a3,
-            p = out(reg) _,
-            u = out(reg) _,
-            v = out(reg) _,
-            t = out(reg) _,
-            options(pure, readonly, nostack),
+    let passes = n / 2;
+    if passes > 0 {
+        // SAFETY: the loop runs `passes >= 1` times; pass `g` reads `xp[2g]`
+        // and `xp[2g + 1]` (one `LDRD`; a `[u32]` is word-aligned) and the
+        // words at `w[r * outputs + o..][..4]` for the rows `r = 4g..4g + 4`,
+        // all inside the slices by the check above (`4g + 3 <= 2n - 1`;
+        // unaligned word loads are allowed on ARMv7-M). Only registers are
+        // written; the flags are clobbered by `subs`.
+        unsafe {
+            asm!(
+                "2:",
+                "ldrd {p}, {q}, [{xp}], #8",
+                "ldr {u}, [{w}]",
+                "sxtb16 {t}, {u}",
+                "sxtb16 {u}, {u}, ror #8",
+                "smlabb {a0}, {t}, {p}, {a0}",
+                "smlatb {a2}, {t}, {p}, {a2}",
+                "smlabb {a1}, {u}, {p}, {a1}",
+                "smlatb {a3}, {u}, {p}, {a3}",
+                "ldr {u}, [{w}, {s}]",
+                "add {w}, {w}, {s}, lsl #1",
+                "sxtb16 {t}, {u}",
+                "sxtb16 {u}, {u}, ror #8",
+                "smlabt {a0}, {t}, {p}, {a0}",
+                "smlatt {a2}, {t}, {p}, {a2}",
+                "smlabt {a1}, {u}, {p}, {a1}",
+                "smlatt {a3}, {u}, {p}, {a3}",
+                "ldr {u}, [{w}]",
+                "sxtb16 {t}, {u}",
+                "sxtb16 {u}, {u}, ror #8",
+                "smlabb {a0}, {t}, {q}, {a0}",
+                "smlatb {a2}, {t}, {q}, {a2}",
+                "smlabb {a1}, {u}, {q}, {a1}",
+                "smlatb {a3}, {u}, {q}, {a3}",
+                "ldr {u}, [{w}, {s}]",
+                "add {w}, {w}, {s}, lsl #1",
+                "sxtb16 {t}, {u}",
+                "sxtb16 {u}, {u}, ror #8",
+                "smlabt {a0}, {t}, {q}, {a0}",
+                "smlatt {a2}, {t}, {q}, {a2}",
+                "smlabt {a1}, {u}, {q}, {a1}",
+                "smlatt {a3}, {u}, {q}, {a3}",
+                "subs {n}, {n}, #1",
+                "bne 2b",
+                xp = inout(reg) xp.as_ptr() => _,
+                w = inout(reg) w.as_ptr().add(o) => _,
+                s = in(reg) outputs,
+                n = inout(reg) passes => _,
+                a0 = inout(reg) a0,
+                a1 = inout(reg) a1,
+                a2 = inout(reg) a2,
+                a3 = inout(reg) a3,
+                p = out(reg) _,
+                q = out(reg) _,
+                u = out(reg) _,
+                t = out(reg) _,
+                options(pure, readonly, nostack),
+            );
+        }
+    }
+    if n % 2 == 1
+        && let Some(&p) = xp.last()
+    {
+        // The odd last pair, rows 2n - 2 and 2n - 1 (inside: checked above).
+        let (lo, hi) = (
+            i32::from(p as u16 as i16),
+            i32::from((p >> 16) as u16 as i16),
         );
+        let row = |r: usize| w.get(r * outputs + o..r * outputs + o + 4);
+        if let (Some(r0), Some(r1)) = (row(2 * n - 2), row(2 * n - 1)) {
+            let accs = [&mut a0, &mut a1, &mut a2, &mut a3];
+            for ((a, &w0), &w1) in accs.into_iter().zip(r0).zip(r1) {
+                let (w0, w1) = (i32::from(w0 as i8), i32::from(w1 as i8));
+                *a = a.wrapping_add(w0 * lo).wrapping_add(w1 * hi);
+            }
+        }
     }
     [a0, a1, a2, a3]
 }
