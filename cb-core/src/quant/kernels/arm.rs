@@ -14,11 +14,11 @@
 //! sticky Q flag on overflow), which is what the scalar kernels' wrapping
 //! accumulators hold whatever the order of the terms.
 //!
-//! - convolution ([`dot_four`], [`dot_pair`], [`expand`]): the patch minus
+//! - convolution ([`dot_four_rows`], [`dot_pair`], [`expand`]): the patch minus
 //!   the input zero point is expanded once per output position to int16
 //!   pairs in `SXTB16`'s lane order (`[x0, x2]`, `[x1, x3]` per four bytes),
 //!   so each weight word needs only its own two `SXTB16`s, shared by four
-//!   output positions ([`dot_four`]) or, for one position, each patch load
+//!   output positions ([`dot_four_rows`]) or, for one position, each patch load
 //!   by two output channels ([`dot_pair`]).
 //! - dense ([`dense_quad`]): weights are `[in, out]`, so the two inputs of a
 //!   pair sit a row apart; after `SXTB16` each weight half meets its input
@@ -26,7 +26,7 @@
 
 use core::arch::asm;
 
-// `dot_four`'s LDRD offsets (up to 1,008) and free register pairs are
+// `dot_four_rows`'s LDRD offsets (up to 1,008) and free register pairs are
 // Thumb-2 encodings; ARM mode allows 255 and even/odd pairs only.
 #[cfg(not(cb_thumb))]
 compile_error!(
@@ -135,34 +135,69 @@ pub(super) fn dot_pair(w0: &[u8], w1: &[u8], xq: &[u32]) -> (i32, i32) {
     (a0, a1)
 }
 
-/// Expanded words of one position in [`dot_four`]'s buffer: 42 groups of
+/// Expanded words of one position in [`dot_four_rows`]'s buffer: 42 groups of
 /// four taps, so a patch of at most 168 whole taps.
 pub(super) const QUAD_WORDS: usize = 84;
 
-/// `sum_i w[i] * x_p[i]` for four output positions `p` at once over the
-/// first `4 * groups` taps: `xq[p]` is position `p`'s patch from [`expand`].
-/// Each weight word is loaded and split (`SXTB16`) once for the four
-/// positions: 17 instructions per 16 multiply-accumulates, where
-/// [`dot_pair`]'s two channels at one position take 14 per 8. Zero sums if
-/// `groups` exceeds the weights or the buffer (which the caller rules out).
+/// `sum_i w_c[i] * x_p[i]` for four output positions `p` and each of
+/// `rows` weight rows `c` (`w` holds them back to back, `4 * groups` bytes
+/// each), over the rows' `4 * groups` taps: `xq[p]` is position `p`'s
+/// patch from [`expand`]'s layout. Row `c`'s four sums go to
+/// `sums[c * STRIDE..][..4]`. Each weight word is loaded and split
+/// (`SXTB16`) once for the four positions: 17 instructions per 16
+/// multiply-accumulates, where [`dot_pair`]'s two channels at one position
+/// take 14 per 8; the rows are a loop of the same assembly (its state
+/// between rows in a four-word context on the stack: 15 instructions per
+/// row, where a call per row and the copy of its sums took about 35).
+/// Returns `false`, writing nothing, if `groups` is 0 or exceeds the
+/// buffer, or `w` or `sums` is too short.
 ///
 /// The four patches sit `4 * QUAD_WORDS` = 336 bytes apart, so one base
 /// register reaches all of them with `LDRD`'s immediate offsets (at most
 /// 1,020).
 #[inline(never)]
-pub(super) fn dot_four(w: &[u8], xq: &[[u32; QUAD_WORDS]; 4], groups: usize) -> [i32; 4] {
-    if groups == 0 || groups > QUAD_WORDS / 2 || groups > w.len() / 4 {
-        return [0; 4];
+pub(super) fn dot_four_rows<const STRIDE: usize>(
+    w: &[u8],
+    rows: usize,
+    xq: &[[u32; QUAD_WORDS]; 4],
+    groups: usize,
+    sums: &mut [i32],
+) -> bool {
+    let bytes = rows.checked_mul(groups).and_then(|n| n.checked_mul(4));
+    let reach = rows
+        .checked_sub(1)
+        .and_then(|r| r.checked_mul(STRIDE))
+        .and_then(|r| r.checked_add(4));
+    let (Some(bytes), Some(reach)) = (bytes, reach) else {
+        return false;
+    };
+    if groups == 0 || groups > QUAD_WORDS / 2 || bytes > w.len() || reach > sums.len() {
+        return false;
     }
-    let (mut a0, mut a1, mut a2, mut a3) = (0i32, 0i32, 0i32, 0i32);
-    // SAFETY: pass `g < groups` reads the weight word at `4g` (inside `w`,
-    // checked above; unaligned loads are allowed on ARMv7-M) and words `2g`
-    // and `2g + 1` of each of the four rows of `xq`, which `[[u32;
-    // QUAD_WORDS]; 4]` lays out contiguously, 336 bytes apart (`2g + 1 <
-    // QUAD_WORDS`, checked above). Only registers are written; `subs`
-    // clobbers the flags.
+    // xq's address, groups, the next row's sums, rows left.
+    let mut ctx = [
+        xq.as_ptr() as usize,
+        groups,
+        sums.as_mut_ptr() as usize,
+        rows,
+    ];
+    // SAFETY: row `c < rows` reads the `groups` weight words at `w[4 (c
+    // groups + g)..][..4]` (inside `w`: `bytes <= w.len()`, checked above;
+    // unaligned loads are allowed on ARMv7-M) and words `2g`, `2g + 1` of
+    // each of the four rows of `xq`, which `[[u32; QUAD_WORDS]; 4]` lays out
+    // contiguously, 336 bytes apart (`2g + 1 < QUAD_WORDS`, checked above),
+    // then writes `sums[c * STRIDE..][..4]` (inside: `reach <= sums.len()`;
+    // `STRD` needs the word alignment an `i32` has) and the context words 2
+    // and 3 (a local `[usize; 4]`). The flags are clobbered.
     unsafe {
         asm!(
+            "3:",
+            "ldr {x}, [{c}]",
+            "ldr {n}, [{c}, #4]",
+            "movs {a0}, #0",
+            "movs {a1}, #0",
+            "movs {a2}, #0",
+            "movs {a3}, #0",
             "2:",
             "ldr {u}, [{w}], #4",
             "sxtb16 {t}, {u}",
@@ -181,21 +216,32 @@ pub(super) fn dot_four(w: &[u8], xq: &[[u32; QUAD_WORDS]; 4], groups: usize) -> 
             "smlad {a0}, {u}, {x1}, {a0}",
             "subs {n}, {n}, #1",
             "bne 2b",
+            "ldr {u}, [{c}, #8]",
+            "strd {a0}, {a1}, [{u}]",
+            "strd {a2}, {a3}, [{u}, #8]",
+            "add {u}, {u}, #{sb}",
+            "str {u}, [{c}, #8]",
+            "ldr {u}, [{c}, #12]",
+            "subs {u}, {u}, #1",
+            "str {u}, [{c}, #12]",
+            "bne 3b",
+            c = in(reg) ctx.as_mut_ptr(),
             w = inout(reg) w.as_ptr() => _,
-            x = inout(reg) xq.as_ptr() => _,
-            n = inout(reg) groups => _,
-            a0 = inout(reg) a0,
-            a1 = inout(reg) a1,
-            a2 = inout(reg) a2,
-            a3 = inout(reg) a3,
+            x = out(reg) _,
+            n = out(reg) _,
+            a0 = out(reg) _,
+            a1 = out(reg) _,
+            a2 = out(reg) _,
+            a3 = out(reg) _,
             u = out(reg) _,
             t = out(reg) _,
             x0 = out(reg) _,
             x1 = out(reg) _,
-            options(pure, readonly, nostack),
+            sb = const STRIDE * 4,
+            options(nostack),
         );
     }
-    [a0, a1, a2, a3]
+    true
 }
 
 pub(super) use crate::kernels::taps::Taps;

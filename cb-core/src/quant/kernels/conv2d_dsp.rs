@@ -9,7 +9,7 @@
 //! zero taps up to the next multiple (so the last group needs no tap-by-tap
 //! tail: a zero weight adds nothing whatever the patch holds there). Four
 //! positions at a time are dotted with each channel's row
-//! ([`arm::dot_four`]), the rest one position and two channels at a time
+//! ([`arm::dot_four_rows`]), the rest one position and two channels at a time
 //! ([`arm::dot_pair`]); the sums of up to [`POSITIONS`] positions are then
 //! requantised a channel at a time ([`Prepared`]: the scalar
 //! requantisation's bits).
@@ -177,7 +177,7 @@ pub(super) fn conv2d_dsp(
     let out = out.get_mut(..outputs).ok_or(OUTPUT)?;
     let groups = k4 / 4;
     let words = k4 / 2;
-    // One position's expanded patch, or four positions' (`arm::dot_four`'s
+    // One position's expanded patch, or four positions' (`arm::dot_four_rows`'s
     // rows of `QUAD_WORDS`) where they fit.
     let quads = words <= arm::QUAD_WORDS;
     let (mut four, mut long);
@@ -220,9 +220,9 @@ pub(super) fn conv2d_dsp(
                     let xq = xq.get_mut(..words).ok_or(PATCH)?;
                     source.fill(s, [p / ow, p % ow], k, col, xq)?;
                 }
-                for (row, acc) in rows.chunks_exact(kr).zip(sums.chunks_exact_mut(POSITIONS)) {
-                    let d = arm::dot_four(row, quad_x, groups);
-                    acc.get_mut(j..j + 4).ok_or(BIAS)?.copy_from_slice(&d);
+                let dst = sums.get_mut(j..).ok_or(BIAS)?;
+                if !arm::dot_four_rows::<POSITIONS>(rows, n, quad_x, groups, dst) {
+                    return Err(PATCH);
                 }
                 j += 4;
             }
