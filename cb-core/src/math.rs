@@ -34,22 +34,24 @@ pub fn ln_1p(x: f32) -> f32 {
 }
 
 /// `round(v).clamp(-128.0, 127.0) as i8` (`round` half away from zero, as
-/// `roundf`; `f32::round` needs std),
-/// bit for bit, from a truncating conversion and the exact remainder
-/// instead of `roundf`'s bit manipulation: about half the instructions per
-/// pixel of an int8 model's input on the Cortex-M4.
+/// `roundf`; `f32::round` needs std), bit for bit, from one truncating
+/// conversion of `2 v` and integer steps (the clamp is one `SSAT`), which
+/// the Cortex-M4 runs in fewer instructions than `roundf`'s bit
+/// manipulation or a test of the remainder `v - trunc(v)`.
 ///
-/// `t = trunc(v)` clamped to `-512..=511` is exact for `|v| < 512`, where
-/// `v - t` is exact too (both are floats of the same binade or smaller) and
-/// `|v - t| >= 0.5` is the tie-away rounding step; beyond, `t` already
-/// clamps to the int8 end. NaN converts to 0 and fails both comparisons,
-/// as `NaN as i8` is 0.
+/// `2 v` is exact (a power-of-two scale) unless it overflows, and `q =
+/// trunc(2 v)` gives `floor(|v| + 1/2) = (|q| + 1) / 2` (integer division):
+/// `floor((x + 1) / 2) = floor((floor(x) + 1) / 2)` for `x = 2 |v| >= 0`.
+/// The sign is put back and the result clamped to int8. Beyond `|2 v| >=
+/// 2^31` the conversion saturates, which the clamp maps to the int8 end,
+/// as `roundf` then the clamp does; NaN converts to 0, as `NaN as i8` is 0.
 #[inline(always)]
 pub fn round_to_i8(v: f32) -> i8 {
-    let t = (v as i32).clamp(-512, 511);
-    let frac = v - t as f32;
-    let r = t + i32::from(frac >= 0.5) - i32::from(frac <= -0.5);
-    r.clamp(-128, 127) as i8
+    let q = (v * 2.0) as i32;
+    let a = q.unsigned_abs();
+    // At most 2^30: fits an i32 with either sign.
+    let r = ((a >> 1) + (a & 1)) as i32;
+    (if q < 0 { -r } else { r }).clamp(-128, 127) as i8
 }
 
 #[cfg(test)]

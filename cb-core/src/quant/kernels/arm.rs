@@ -300,6 +300,55 @@ pub(super) fn gather_table(plane: &[i16], taps: &Taps<'_>, out: &mut [u32]) -> b
     true
 }
 
+/// `dst[i] = src[i] - zp` as int16 for the shorter of the two (`zp` an
+/// int8, so every difference is in -255..=255), four values per pass of the
+/// loop: one `LDR`, two `SXTB16`, two `SSUB16`, a `PKHBT` and a `PKHTB`
+/// back into natural order, two `STR`s (unaligned stores are allowed on
+/// ARMv7-M) and the loop's two (2.75 instructions per value, where the
+/// compiler's loop took 4.75); the last `len mod 4` one by one.
+#[inline(never)]
+pub(super) fn widen(src: &[i8], zp: i32, dst: &mut [i16]) {
+    let len = src.len().min(dst.len());
+    let (src, dst) = (
+        src.get(..len).unwrap_or(&[]),
+        dst.get_mut(..len).unwrap_or(&mut []),
+    );
+    let n = len / 4;
+    if n > 0 {
+        // SAFETY: pass `g < n` reads `src[4g..4g + 4]` and writes
+        // `dst[4g..4g + 4]` (8 bytes), both inside (`4n <= len`); only
+        // registers are written besides; `subs` and `SSUB16` clobber the
+        // flags.
+        unsafe {
+            asm!(
+                "2:",
+                "ldr {v}, [{s}], #4",
+                "sxtb16 {a}, {v}",
+                "sxtb16 {v}, {v}, ror #8",
+                "ssub16 {a}, {a}, {z}",
+                "ssub16 {v}, {v}, {z}",
+                "pkhbt {b}, {a}, {v}, lsl #16",
+                "pkhtb {a}, {v}, {a}, asr #16",
+                "str {b}, [{d}], #4",
+                "str {a}, [{d}], #4",
+                "subs {n}, {n}, #1",
+                "bne 2b",
+                s = inout(reg) src.as_ptr() => _,
+                d = inout(reg) dst.as_mut_ptr() => _,
+                n = inout(reg) n => _,
+                z = in(reg) pair(zp, zp),
+                v = out(reg) _,
+                a = out(reg) _,
+                b = out(reg) _,
+                options(nostack),
+            );
+        }
+    }
+    for (d, &v) in dst.iter_mut().zip(src).skip(4 * n) {
+        *d = (i32::from(v) - zp) as i16;
+    }
+}
+
 /// [`dot_pair`] for one row.
 #[inline(never)]
 pub(super) fn dot(w: &[u8], xq: &[u32]) -> i32 {

@@ -301,17 +301,13 @@ fn planar<'p, 't>(
         return Ok(None);
     }
     // `plane` is fresh zeros: the padding is written by not writing it.
-    let zp = zp as i16;
     for (dst, src) in plane
         .chunks_exact_mut(area)
         .zip(x.chunks_exact(s.in_h * s.in_w))
     {
         for (y, line) in src.chunks_exact(s.in_w).enumerate() {
             let at = (y + ph) * wp + pw;
-            let d = dst.get_mut(at..at + s.in_w).ok_or(PATCH)?;
-            for (d, &v) in d.iter_mut().zip(line) {
-                *d = i16::from(v) - zp;
-            }
+            arm::widen(line, zp, dst.get_mut(at..at + s.in_w).ok_or(PATCH)?);
         }
     }
     // Halfword h of an expanded group of four holds tap [0, 2, 1, 3][h % 4]
@@ -403,6 +399,21 @@ mod tests {
             assert_eq!(plane_len(&s), len);
             for (in_zp, out_zp) in [(-128, -128), (0, 5), (37, -20), (127, 127)] {
                 assert!(against_scalar(s, in_zp, out_zp, i as u32), "{s:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn widening_a_row_subtracts_the_zero_point() {
+        let src: [i8; 13] = [-128, -1, 0, 1, 127, 5, -77, 100, -100, 64, -64, 3, -3];
+        for zp in [-128, -1, 0, 37, 127] {
+            for len in 0..=src.len() {
+                let mut got = [0x5555i16; 14];
+                arm::widen(&src[..len], zp, &mut got[..len]);
+                for (i, (&g, &x)) in got.iter().zip(&src).enumerate().take(len) {
+                    assert_eq!(i32::from(g), i32::from(x) - zp, "zp {zp} len {len} #{i}");
+                }
+                assert!(got[len..].iter().all(|&g| g == 0x5555), "wrote past {len}");
             }
         }
     }
