@@ -66,6 +66,63 @@ impl Conv2dShape {
             .checked_mul(self.positions()?)?
             .checked_mul(self.out_c)
     }
+
+    /// The same convolution on its zero-padded input (`in_h + 2 ph` by
+    /// `in_w + 2 pw`, no padding, the same output positions), if the sizes
+    /// do not overflow.
+    pub fn on_padded_input(&self) -> Option<Conv2dShape> {
+        let [ph, pw] = self.padding;
+        let s = Conv2dShape {
+            in_h: self.in_h.checked_add(ph.checked_mul(2)?)?,
+            in_w: self.in_w.checked_add(pw.checked_mul(2)?)?,
+            padding: [0, 0],
+            ..*self
+        };
+        s.in_c.checked_mul(s.in_h)?.checked_mul(s.in_w)?;
+        (s.out_hw() == self.out_hw()).then_some(s)
+    }
+
+    /// Index of tap `t` (`(ic, ky, kx)` in weight order) from its patch's
+    /// top-left value in an unpadded `in_c x in_h x in_w` input: the offset
+    /// tables of the 32-bit ARM kernels.
+    #[cfg(target_arch = "arm")]
+    pub(crate) fn tap_index(&self, t: usize) -> usize {
+        let [kh, kw] = self.kernel;
+        let (c, r) = (t / (kh * kw).max(1), t % (kh * kw).max(1));
+        c * self.in_h * self.in_w + (r / kw.max(1)) * self.in_w + r % kw.max(1)
+    }
+}
+
+/// Writes each row of `input` (`shape`'s `in_c x in_h x in_w`) into its place
+/// in `plane`, the zero-padded input of `shape.on_padded_input()`, through
+/// `row(src, dst)`; the padding is left as it is (the caller's zeros).
+pub(crate) fn fill_padded<T, U>(
+    shape: &Conv2dShape,
+    input: &[T],
+    plane: &mut [U],
+    mut row: impl FnMut(&[T], &mut [U]),
+) -> Result<()> {
+    let [ph, pw] = shape.padding;
+    let wp = shape.in_w + 2 * pw;
+    let area = (shape.in_h + 2 * ph) * wp;
+    const SHORT: Error = Error::KernelLength {
+        what: "conv2d padded input",
+    };
+    let plane_in = shape.in_h * shape.in_w;
+    if area == 0 || plane_in == 0 || input.len() < shape.in_c * plane_in {
+        return Err(SHORT);
+    }
+    for (dst, src) in plane
+        .chunks_exact_mut(area)
+        .zip(input.chunks_exact(plane_in))
+        .take(shape.in_c)
+    {
+        for (y, line) in src.chunks_exact(shape.in_w).enumerate() {
+            let at = (y + ph) * wp + pw;
+            row(line, dst.get_mut(at..at + shape.in_w).ok_or(SHORT)?);
+        }
+    }
+    Ok(())
 }
 
 /// Run the convolution: `input` is `in_c x in_h x in_w`, `out` receives
@@ -95,18 +152,29 @@ pub fn forward(
 /// pixel under kernel tap `(ky, kx)` of channel `ic` for output position
 /// `q * NR + j` (zero for padding and for lanes past the last position).
 ///
-/// A padded layer whose zero-padded input fits [`PADDED`] floats is packed
-/// from a zero-padded copy of its input (written once per call), so that
-/// every lane's receptive field lies inside and each kernel row is one
-/// contiguous run; on the Cortex-M4 the tap-by-tap border lanes cost as
-/// many instructions as the matrix product. Other layers go through
-/// [`pack_general`]. Both put the same values in the same places.
+/// On 32-bit ARM the patches go through a table of tap offsets
+/// ([`pack_inside`]), which needs every receptive field inside the input: a
+/// padded layer whose zero-padded input fits [`PADDED`] floats is packed
+/// from a zero-padded copy of its input ([`pack_padded`], written once per
+/// call). Other layers and targets go through [`pack_general`]. All put
+/// the same values in the same places.
 fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
-    if shape.padding == [0, 0] {
-        return pack_inside(shape, input, packed);
+    if cfg!(target_arch = "arm") {
+        if shape.padding == [0, 0] {
+            return pack_inside(shape, input, packed);
+        }
+        if pack_padded(shape, input, packed)? {
+            return Ok(());
+        }
     }
+    pack_general(shape, input, packed)
+}
+
+/// [`pack_patches`] from a zero-padded copy of the input, or `Ok(false)`
+/// if it does not fit [`PADDED`] floats.
+fn pack_padded(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<bool> {
     let Some((padded_shape, len)) = padded(shape) else {
-        return pack_general(shape, input, packed);
+        return Ok(false);
     };
     // Zeroed only at the size used; the zeros are the padding.
     let (mut small, mut large);
@@ -118,32 +186,9 @@ fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) ->
         &mut large
     };
     let buf = buf.get_mut(..len).ok_or(Error::SizeOverflow)?;
-    let plane = shape
-        .in_h
-        .checked_mul(shape.in_w)
-        .ok_or(Error::SizeOverflow)?;
-    let input_len = plane.checked_mul(shape.in_c).ok_or(Error::SizeOverflow)?;
-    let input = input.get(..input_len).ok_or(Error::KernelLength {
-        what: "conv2d input",
-    })?;
-    let [ph, pw] = shape.padding;
-    let wp = padded_shape.in_w;
-    let area = padded_shape.in_h * wp;
-    for (dst, src) in buf
-        .chunks_exact_mut(area)
-        .zip(input.chunks_exact(plane.max(1)))
-    {
-        for (y, line) in src.chunks_exact(shape.in_w.max(1)).enumerate() {
-            let at = (y + ph) * wp + pw;
-            let d = dst
-                .get_mut(at..at + shape.in_w)
-                .ok_or(Error::KernelLength {
-                    what: "conv2d padded input",
-                })?;
-            d.copy_from_slice(line);
-        }
-    }
-    pack_inside(&padded_shape, buf, packed)
+    fill_padded(shape, input, buf, |src, dst| dst.copy_from_slice(src))?;
+    pack_inside(&padded_shape, buf, packed)?;
+    Ok(true)
 }
 
 /// [`pack_patches`] for a layer without padding: on 32-bit ARM through a
@@ -172,12 +217,11 @@ fn pack_table(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> R
     else {
         return Err(Error::SizeOverflow);
     };
-    let [kh, kw] = shape.kernel;
-    let area = shape
+    let input_len = shape
         .in_h
         .checked_mul(shape.in_w)
+        .and_then(|a| a.checked_mul(shape.in_c))
         .ok_or(Error::SizeOverflow)?;
-    let input_len = area.checked_mul(shape.in_c).ok_or(Error::SizeOverflow)?;
     if k == 0 || k > TABLE || !positions.is_multiple_of(NR) || shape.padding != [0, 0] {
         return Ok(false);
     }
@@ -187,9 +231,7 @@ fn pack_table(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> R
     let mut table = [0u32; TABLE];
     let offsets = table.get_mut(..k).ok_or(Error::SizeOverflow)?;
     for (t, o) in offsets.iter_mut().enumerate() {
-        let (c, r) = (t / (kh * kw), t % (kh * kw));
-        let at = c * area + (r / kw) * shape.in_w + r % kw;
-        *o = u32::try_from(4 * at).map_err(|_| Error::SizeOverflow)?;
+        *o = u32::try_from(4 * shape.tap_index(t)).map_err(|_| Error::SizeOverflow)?;
     }
     let Some(taps) = Taps::new(offsets, 4) else {
         return Ok(false);
@@ -223,20 +265,12 @@ const PADDED: usize = 2048;
 /// the larger where it is enough.
 const SMALL_PADDED: usize = 1024;
 
-/// `shape` on its zero-padded input (the same output positions, no
-/// padding) and that input's length, if it fits [`PADDED`].
+/// `shape` on its zero-padded input and that input's length, if it fits
+/// [`PADDED`].
 fn padded(shape: &Conv2dShape) -> Option<(Conv2dShape, usize)> {
-    let [ph, pw] = shape.padding;
-    let in_h = shape.in_h.checked_add(ph.checked_mul(2)?)?;
-    let in_w = shape.in_w.checked_add(pw.checked_mul(2)?)?;
-    let len = shape.in_c.checked_mul(in_h)?.checked_mul(in_w)?;
-    let s = Conv2dShape {
-        in_h,
-        in_w,
-        padding: [0, 0],
-        ..*shape
-    };
-    (len <= PADDED && s.out_hw() == shape.out_hw()).then_some((s, len))
+    let s = shape.on_padded_input()?;
+    let len = s.in_c * s.in_h * s.in_w;
+    (len <= PADDED).then_some((s, len))
 }
 
 /// [`pack_patches`] on the input as it is: lanes whose receptive field lies
@@ -483,6 +517,15 @@ mod tests {
                 p.iter().flatten().map(|v| v.to_bits()).collect()
             };
             assert_eq!(bits(&got), bits(&want), "case {case}: {shape:?}");
+            // The padded copy on every target, where it takes the layer.
+            let mut got = vec![[f32::NAN; NR]; panels];
+            if pack_padded(&shape, &x, &mut got).unwrap() {
+                assert_eq!(
+                    bits(&got),
+                    bits(&want),
+                    "case {case}, padded copy: {shape:?}"
+                );
+            }
         }
         assert!(fitted > 50, "only {fitted} cases took the padded copy");
         assert!(tabled > 20, "only {tabled} cases fit the tap table");

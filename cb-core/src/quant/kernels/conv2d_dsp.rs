@@ -269,9 +269,8 @@ pub(super) fn conv2d_dsp(
 /// Halfwords of `s`'s zero-padded input, `in_c (in_h + 2 ph) (in_w + 2
 /// pw)`, if that does not overflow.
 fn plane_len(s: &Conv2dShape) -> Option<usize> {
-    let hp = s.in_h.checked_add(s.padding[0].checked_mul(2)?)?;
-    let wp = s.in_w.checked_add(s.padding[1].checked_mul(2)?)?;
-    s.in_c.checked_mul(hp)?.checked_mul(wp)
+    let p = s.on_padded_input()?;
+    Some(p.in_c * p.in_h * p.in_w)
 }
 
 /// [`Source::Plane`]'s buffers for `s`: the zero-padded int16 input `x -
@@ -286,42 +285,29 @@ fn planar<'p, 't>(
     plane: &'p mut [i16],
     table: &'t mut [u32],
 ) -> Result<Option<(&'p [i16], arm::Taps<'t>, usize)>> {
-    let [kh, kw] = s.kernel;
-    let [ph, pw] = s.padding;
-    let wp = s.in_w + 2 * pw;
-    let area = (s.in_h + 2 * ph) * wp;
     let k4 = k.div_ceil(4) * 4;
-    let Some(len) = plane_len(s) else {
+    let (Some(padded), Some(len)) = (s.on_padded_input(), plane_len(s)) else {
         return Ok(None);
     };
     let (Some(plane), Some(table)) = (plane.get_mut(..len), table.get_mut(..k4)) else {
         return Ok(None);
     };
-    if len > (u32::MAX / 2) as usize || kh * kw == 0 || s.in_w == 0 {
+    if len > (u32::MAX / 2) as usize {
         return Ok(None);
     }
     // `plane` is fresh zeros: the padding is written by not writing it.
-    for (dst, src) in plane
-        .chunks_exact_mut(area)
-        .zip(x.chunks_exact(s.in_h * s.in_w))
-    {
-        for (y, line) in src.chunks_exact(s.in_w).enumerate() {
-            let at = (y + ph) * wp + pw;
-            arm::widen(line, zp, dst.get_mut(at..at + s.in_w).ok_or(PATCH)?);
-        }
-    }
+    crate::kernels::conv2d::fill_padded(s, x, plane, |src, dst| arm::widen(src, zp, dst))?;
     // Halfword h of an expanded group of four holds tap [0, 2, 1, 3][h % 4]
     // of the group (`arm::expand`'s lane order).
     for (h, t) in table.iter_mut().enumerate() {
         let tap = (h & !3) | [0, 2, 1, 3][h & 3];
         *t = if tap < k {
-            let (c, r) = (tap / (kh * kw), tap % (kh * kw));
-            (2 * (c * area + (r / kw) * wp + r % kw)) as u32
+            (2 * padded.tap_index(tap)) as u32
         } else {
             0
         };
     }
-    Ok(arm::Taps::new(table, 2).map(|taps| (&*plane, taps, wp)))
+    Ok(arm::Taps::new(table, 2).map(|taps| (&*plane, taps, padded.in_w)))
 }
 
 const WEIGHT: Error = Error::KernelLength {
