@@ -197,6 +197,9 @@ pub fn write_all(
         "null_p_value",
         "map_mean",
         "signal_over_mean",
+        "seeds",
+        "seed_mean_signed_sdr",
+        "seed_sd_signed_sdr",
         "paper_sdr",
     ])
     .map_err(csv_err(&table_csv))?;
@@ -216,6 +219,9 @@ pub fn write_all(
             fmt_opt(e.null.map(|n| n.p_value), 4),
             fmt_opt(s.map(|s| s.mean), 6),
             fmt_opt(s.map(|s| s.signal / s.mean), 4),
+            e.per_seed.len().to_string(),
+            fmt_opt(e.seed_mean_sd().map(|m| m.0), 4),
+            fmt_opt(e.seed_mean_sd().map(|m| m.1), 4),
             fmt_opt(e.paper, 2),
         ])
         .map_err(csv_err(&table_csv))?;
@@ -288,17 +294,28 @@ pub fn heldout_markdown(s: &Summary) -> String {
     t
 }
 
-/// Table 1 as a markdown table: measured SDR (row Spearman) beside the paper's.
+/// Table 1 as a markdown table: the signed SDR of the seed-averaged heat map
+/// (with its shuffled-cells null) beside the paper's, and with more than one
+/// seed the mean ± sd of the per-seed SDRs.
 pub fn table1_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
+    let seeds = cfg.seeds.len() > 1;
     let mut t = String::new();
     let _ = write!(t, "| {} | ", cfg.dataset);
     for d in &cfg.distractions {
-        let _ = write!(t, "{} signed SDR (shuffled p95; p) | paper | ", d.name());
+        let _ = write!(t, "{} signed SDR (shuffled p95; p) | ", d.name());
+        if seeds {
+            let _ = write!(t, "per seed, mean ± sd | ");
+        }
+        t.push_str("paper | ");
     }
     t.push('\n');
     t.push_str("| --- |");
     for _ in &cfg.distractions {
-        t.push_str(" ---: | ---: |");
+        t.push_str(if seeds {
+            " ---: | ---: | ---: |"
+        } else {
+            " ---: | ---: |"
+        });
     }
     t.push('\n');
     for &m in &cfg.methods {
@@ -315,7 +332,18 @@ pub fn table1_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
                 (Some(r), None) => format!("{:+.2}", r.signed),
                 _ => "-".into(),
             };
-            let _ = write!(t, " {measured} | {} |", fmt_opt(e.and_then(|e| e.paper), 2));
+            let _ = write!(t, " {measured} |");
+            if seeds {
+                let per_seed = match e.and_then(Table1Entry::seed_mean_sd) {
+                    Some((mean, sd)) => format!(
+                        "{mean:+.2} ± {sd:.2} ({} seeds)",
+                        e.map_or(0, |e| e.per_seed.len())
+                    ),
+                    None => "-".into(),
+                };
+                let _ = write!(t, " {per_seed} |");
+            }
+            let _ = write!(t, " {} |", fmt_opt(e.and_then(|e| e.paper), 2));
         }
         t.push('\n');
     }
@@ -376,7 +404,8 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
          permutation p-value; `table1.csv` also has the unsigned SDR and the row Spearman. The paper's formula is unpublished, so its numbers are a \
          reference for the ordering, not for the values. `table1.csv` gives S / mean of \
          the map: the SDR is scale-free, so a nearly constant map (S / mean near 0) can still \
-         score high.\n\n",
+         score high. With more than one seed the SDR is that of the seed-averaged maps, and \
+         `per seed` is the mean ± sd of the signed SDRs of each seed's own maps.\n\n",
         );
         md.push_str(&table1_markdown(cfg, s));
     }

@@ -47,8 +47,31 @@ pub struct Table1Entry {
     pub sdr: Option<SdrReport>,
     /// Where its signed SDR stands among the map's shuffled cells.
     pub null: Option<sdr::NullSdr>,
+    /// The signed SDR of each seed's own heat map, in the order of
+    /// [`NoveltyConfig::seeds`] (seeds whose map is incomplete are left out).
+    /// The SDR of the seed-averaged map (`sdr`) is not their mean: averaging
+    /// maps first removes training noise from both `S` and `D`.
+    pub per_seed: Vec<SeedSdr>,
     /// The paper's SDR for this cell, where it reports one.
     pub paper: Option<f64>,
+}
+
+/// One seed's SDR of a Table 1 heat map.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SeedSdr {
+    /// The seed.
+    pub seed: u64,
+    /// Its heat map's signed SDR.
+    pub signed: f64,
+}
+
+impl Table1Entry {
+    /// Mean and population standard deviation of the per-seed signed SDRs,
+    /// or `None` without a seed.
+    pub fn seed_mean_sd(&self) -> Option<(f64, f64)> {
+        let v: Vec<f64> = self.per_seed.iter().map(|s| s.signed).collect();
+        mean(&v).map(|m| (m, stats::sd_population(&v)))
+    }
 }
 
 /// What a run measured, as written to `summary.json`.
@@ -104,9 +127,20 @@ pub fn heat_map(
     method: Method,
     d: Distraction,
 ) -> Vec<Vec<Option<f64>>> {
+    heat_map_of(cfg, results, method, d, None)
+}
+
+/// [`heat_map`] over the cells of one seed only (`Some(seed)`) or of all.
+fn heat_map_of(
+    cfg: &NoveltyConfig,
+    results: &BTreeMap<String, CellResult>,
+    method: Method,
+    d: Distraction,
+    seed: Option<u64>,
+) -> Vec<Vec<Option<f64>>> {
     let mut acc: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
     for r in results.values() {
-        if r.unit.distraction != Some(d) {
+        if r.unit.distraction != Some(d) || seed.is_some_and(|s| s != r.unit.seed) {
             continue;
         }
         let i = cfg.p_t.iter().position(|&p| p == r.unit.p_t);
@@ -193,7 +227,20 @@ pub fn table1_entry(
     d: Distraction,
 ) -> Table1Entry {
     let full = complete(&heat_map(cfg, results, method, d));
+    let per_seed = cfg
+        .seeds
+        .iter()
+        .filter_map(|&seed| {
+            let map = complete(&heat_map_of(cfg, results, method, d, Some(seed)))?;
+            let r = sdr::sdr(&map, &cfg.p_t)?;
+            Some(SeedSdr {
+                seed,
+                signed: r.signed,
+            })
+        })
+        .collect();
     Table1Entry {
+        per_seed,
         method,
         distraction: d,
         sdr: full.as_ref().and_then(|g| sdr::sdr(g, &cfg.p_t)),
@@ -201,5 +248,90 @@ pub fn table1_entry(
             .as_ref()
             .and_then(|g| sdr::null_distribution(g, &cfg.p_t, NULL_SHUFFLES, NULL_SEED)),
         paper: paper_sdr(&cfg.dataset, method, d),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::novelty::cells::MethodScore;
+    use crate::novelty::config::Unit;
+
+    /// Cells of one method under Random Box whose score is `f(seed, i, j)`.
+    fn results(
+        cfg: &NoveltyConfig,
+        f: impl Fn(u64, usize, usize) -> f64,
+    ) -> BTreeMap<String, CellResult> {
+        let mut out = BTreeMap::new();
+        for &seed in &cfg.seeds {
+            for (i, &p_t) in cfg.p_t.iter().enumerate() {
+                for (j, &p_d) in cfg.p_d.iter().enumerate() {
+                    let unit = Unit {
+                        distraction: Some(Distraction::RandomBox),
+                        target: 7,
+                        p_t,
+                        p_d,
+                        seed,
+                    };
+                    let r = CellResult {
+                        unit,
+                        train_images: 0,
+                        target_train_images: 0,
+                        distracted_train_images: 0,
+                        test_images: 0,
+                        scores: vec![MethodScore {
+                            method: Method::Cb,
+                            mean: f(seed, i, j),
+                            std: 0.0,
+                            seconds: 0.0,
+                        }],
+                        seconds: 0.0,
+                    };
+                    out.insert(unit.key(), r);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn per_seed_sdr_is_each_seed_map_and_differs_from_the_averaged_map() {
+        let mut cfg = NoveltyConfig::quick("mnist");
+        cfg.seeds = vec![3, 5];
+        // Seed 3 falls with p_t; seed 5 rises, with a distraction pattern of
+        // its own, so the averaged map is not either seed's.
+        let score = |seed: u64, i: usize, j: usize| match seed {
+            3 => 10.0 - i as f64 + 0.5 * (j % 2) as f64,
+            _ => 5.0 + 0.5 * i as f64 + 0.25 * j as f64,
+        };
+        let r = results(&cfg, score);
+        let e = table1_entry(&cfg, &r, Method::Cb, Distraction::RandomBox);
+        assert_eq!(e.per_seed.len(), 2);
+        for s in &e.per_seed {
+            let own = results(&cfg, score)
+                .into_values()
+                .filter(|c| c.unit.seed == s.seed)
+                .map(|c| (c.unit.key(), c))
+                .collect();
+            let map = complete(&heat_map(&cfg, &own, Method::Cb, Distraction::RandomBox)).unwrap();
+            assert_eq!(s.signed, sdr::sdr(&map, &cfg.p_t).unwrap().signed);
+        }
+        assert!(e.per_seed[0].signed > 0.0, "seed 3 falls with p_t");
+        assert!(e.per_seed[1].signed < 0.0, "seed 5 rises with p_t");
+        let (m, sd) = e.seed_mean_sd().unwrap();
+        assert!((m - (e.per_seed[0].signed + e.per_seed[1].signed) / 2.0).abs() < 1e-12);
+        assert!(sd > 0.0);
+        assert_ne!(e.sdr.unwrap().signed, m);
+    }
+
+    #[test]
+    fn a_seed_with_a_missing_cell_is_left_out() {
+        let mut cfg = NoveltyConfig::quick("mnist");
+        cfg.seeds = vec![0, 1];
+        let mut r = results(&cfg, |_, i, j| (i * 7 + j) as f64);
+        let gone = r.keys().find(|k| k.ends_with("_s1")).cloned().unwrap();
+        r.remove(&gone);
+        let e = table1_entry(&cfg, &r, Method::Cb, Distraction::RandomBox);
+        assert_eq!(e.per_seed.iter().map(|s| s.seed).collect::<Vec<_>>(), [0]);
     }
 }

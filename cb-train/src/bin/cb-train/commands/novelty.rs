@@ -58,6 +58,11 @@ pub struct Args {
     /// runs neither figure (only the never-seen classes).
     #[arg(long, value_delimiter = ',')]
     targets: Option<Vec<String>>,
+    /// Override, after --targets: target classes of Fig. 3 only,
+    /// comma-separated; `none` skips Fig. 3 (Table 1 and the never-seen
+    /// classes alone).
+    #[arg(long, value_delimiter = ',')]
+    fig3_targets: Option<Vec<String>>,
     /// Override: distractions (box, noise, object), comma-separated; `none`
     /// runs Fig. 3 only.
     #[arg(long, value_delimiter = ',')]
@@ -95,6 +100,9 @@ fn config(a: &Args) -> Result<NoveltyConfig> {
         let t = classes("--targets", t)?;
         cfg.fig3_targets = t.clone();
         cfg.fig4_targets = t;
+    }
+    if let Some(t) = &a.fig3_targets {
+        cfg.fig3_targets = classes("--fig3-targets", t)?;
     }
     if let Some(d) = &a.distractions {
         cfg.distractions = d
