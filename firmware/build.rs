@@ -10,4 +10,5 @@ fn main() {
     println!("cargo:rustc-link-search={}", out.display());
     println!("cargo:rerun-if-changed=memory.x");
     println!("cargo:rerun-if-changed=../firmware-sim/agent");
+    println!("cargo:rerun-if-changed=../firmware-sim/novelty-demo");
 }

@@ -7,9 +7,12 @@
 //! stream back ([`decode`]), turns it into a report ([`report`]), builds the
 //! shipped agent's folder from a trained run ([`ship`]; the `firmware-sim`
 //! binary embeds that folder), and runs the Cortex-M4 firmware under QEMU to
-//! compare its stream with the host's ([`qemu`]).
+//! compare its stream with the host's ([`qemu`]), and the static novelty
+//! demo's MNIST compressor alone on the same emulated core
+//! ([`compressor_bench`]).
 #![deny(missing_docs)]
 
+pub mod compressor_bench;
 pub mod decode;
 pub mod host;
 pub mod qemu;

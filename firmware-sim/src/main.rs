@@ -10,7 +10,7 @@ use cb_onboard::{AgentError, Precision, Role, Scenario};
 use clap::{Parser, Subcommand, ValueEnum};
 use firmware_sim::decode::decode_all;
 use firmware_sim::report::{self, Report};
-use firmware_sim::{qemu, simulate, write_atomic};
+use firmware_sim::{compressor_bench, qemu, simulate, write_atomic};
 use treasure_hunt::Onset;
 
 /// Run the shipped trained Treasure Hunt agent (policy + CB compressor)
@@ -42,7 +42,9 @@ enum Command {
     },
     /// Run the Cortex-M4 firmware under QEMU, compare its telemetry with the
     /// host's for the same scenario, and report flash, RAM and guest
-    /// instructions per frame and per MAC. Fails on a mismatch.
+    /// instructions per frame and per MAC; then the static novelty demo's
+    /// MNIST compressor alone on ten digits, its bonuses against the host's.
+    /// Fails on a mismatch.
     Qemu(QemuArgs),
 }
 
@@ -98,13 +100,15 @@ struct QemuArgs {
     /// Precisions to run (each needs its firmware built).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "int8,f32")]
     precision: Vec<PrecisionArg>,
-    /// Folder of the built firmware ELFs (agent-int8, agent-f32).
+    /// Folder of the built firmware ELFs (agent-int8, agent-f32,
+    /// demo-compressor-int8, demo-compressor-f32).
     #[arg(long)]
     elf_dir: Option<PathBuf>,
     /// The QEMU binary.
     #[arg(long, default_value = "qemu-system-arm")]
     qemu: String,
-    /// Working folder (telemetry files) and where firmware.json is written.
+    /// Working folder (telemetry files) and where firmware.json and
+    /// demo-compressor.json are written.
     #[arg(long, default_value = "out/firmware")]
     out: PathBuf,
 }
@@ -361,9 +365,49 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
     let path = args.out.join("firmware.json");
     write_atomic(&path, json.as_bytes())?;
     print(&format!("results: {}\n", path.display()))?;
+    let mut demo = Vec::new();
+    for &p in &args.precision {
+        let precision = Precision::from(p);
+        let elf = args
+            .elf_dir
+            .clone()
+            .unwrap_or_else(qemu::default_elf_dir)
+            .join(compressor_bench::elf_name(precision));
+        let work = args.out.join(format!("demo-compressor-{precision}"));
+        let r = compressor_bench::run(&args.qemu, &elf, &work, precision)?;
+        let (lo, hi) = r
+            .instructions_per_frame
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &x| {
+                (lo.min(x), hi.max(x))
+            });
+        print(&format!(
+            "{precision} novelty-demo compressor (MNIST, {} MACs): {:.0}-{:.0} instructions per digit ({:.2}/MAC), flash {} bytes, peak stack {} bytes; bonuses of {} digits vs host: {}\n",
+            r.macs,
+            lo,
+            hi,
+            r.instructions_per_mac,
+            r.sections.flash(),
+            r.stack_peak_bytes,
+            r.frames,
+            if r.identical {
+                "bit-identical"
+            } else {
+                "DIFFERENT"
+            }
+        ))?;
+        if !r.identical {
+            failed.push(format!("{precision} demo compressor"));
+        }
+        demo.push(r);
+    }
+    let json = serde_json::to_string_pretty(&demo)? + "\n";
+    let path = args.out.join("demo-compressor.json");
+    write_atomic(&path, json.as_bytes())?;
+    print(&format!("results: {}\n", path.display()))?;
     if !failed.is_empty() {
         bail!(
-            "the firmware's telemetry differs from the host's: {}",
+            "the firmware's results differ from the host's: {}",
             failed.join(", ")
         );
     }

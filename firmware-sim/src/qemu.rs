@@ -65,9 +65,35 @@ pub struct FirmwareRun {
     pub output: String,
 }
 
-/// Run `elf` under `qemu` (the `qemu-system-arm` binary) in a fresh folder
-/// inside `work`, and read back `telemetry.bin` and the printed values.
-pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
+/// What a firmware printed, and its `key=value` words with an integer value.
+#[derive(Debug, Clone)]
+pub struct Printed {
+    /// The integer `key=value` words of its output.
+    pub values: BTreeMap<String, u64>,
+    /// Everything it printed.
+    pub output: String,
+}
+
+impl Printed {
+    /// The value of `key`, or an error that shows the output.
+    pub fn get(&self, key: &str) -> Result<u64> {
+        self.values
+            .get(key)
+            .copied()
+            .with_context(|| format!("the firmware did not print {key}=...:\n{}", self.output))
+    }
+
+    /// Guest instructions per SysTick tick, from the calibration loop.
+    pub fn instructions_per_tick(&self) -> Result<f64> {
+        Ok(self.get("calibration_instructions")? as f64
+            / self.get("calibration_ticks")?.max(1) as f64)
+    }
+}
+
+/// Run `elf` under `qemu` (the `qemu-system-arm` binary) with `work` as its
+/// working folder (created if missing) and collect what it printed; an error
+/// if it does not exit with success.
+pub fn run_elf(qemu: &str, elf: &Path, work: &Path) -> Result<Printed> {
     let elf = std::fs::canonicalize(elf).with_context(|| {
         format!(
             "firmware {} not found (build it in firmware/)",
@@ -75,8 +101,6 @@ pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
         )
     })?;
     std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
-    let telemetry = work.join("telemetry.bin");
-    let _ = std::fs::remove_file(&telemetry);
     let out = Command::new(qemu)
         .current_dir(work)
         .args([
@@ -103,8 +127,6 @@ pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
     if !out.status.success() {
         bail!("the firmware failed ({}):\n{output}", out.status);
     }
-    let stream = std::fs::read(&telemetry)
-        .with_context(|| format!("the firmware wrote no {}", telemetry.display()))?;
     let mut values = BTreeMap::new();
     for word in output.split_whitespace() {
         if let Some((k, v)) = word.split_once('=')
@@ -113,10 +135,22 @@ pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
             values.insert(k.to_string(), v);
         }
     }
+    Ok(Printed { values, output })
+}
+
+/// Run `elf` under `qemu` in a fresh folder inside `work`, and read back
+/// `telemetry.bin` and the printed values.
+pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
+    std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
+    let telemetry = work.join("telemetry.bin");
+    let _ = std::fs::remove_file(&telemetry);
+    let printed = run_elf(qemu, elf, work)?;
+    let stream = std::fs::read(&telemetry)
+        .with_context(|| format!("the firmware wrote no {}", telemetry.display()))?;
     Ok(FirmwareRun {
         stream,
-        values,
-        output,
+        values: printed.values,
+        output: printed.output,
     })
 }
 

@@ -3,9 +3,13 @@
 //! painting, the instruction-count calibration, and the closed loop of the
 //! shipped agent in the Treasure Hunt world ([`run`]).
 //!
-//! Each `src/bin` file is one firmware (int8 or f32 agent) that embeds its
-//! blobs from `firmware-sim/agent/` and calls [`run`].
+//! Each `src/bin` file is one firmware: the int8 or f32 agent, which embeds
+//! its blobs from `firmware-sim/agent/` and calls [`run`], or the static
+//! novelty demo's compressor alone on ten MNIST digits
+//! (`firmware-sim/novelty-demo/`, [`compressor_bench::run`]).
 #![no_std]
+
+pub mod compressor_bench;
 
 use cb_onboard::link::Link;
 use cb_onboard::{
@@ -135,7 +139,7 @@ pub fn stack_peak() -> usize {
 }
 
 /// End the QEMU run with `code`.
-fn exit(code: debug::ExitStatus) -> ! {
+pub(crate) fn exit(code: debug::ExitStatus) -> ! {
     debug::exit(code);
     #[allow(clippy::empty_loop)]
     loop {}
