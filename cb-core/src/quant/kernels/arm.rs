@@ -26,8 +26,8 @@
 
 use core::arch::asm;
 
-// `dot_four_rows`'s LDRD offsets (up to 1,008) and free register pairs are
-// Thumb-2 encodings; ARM mode allows 255 and even/odd pairs only.
+// `LDRD` / `STRD` with any two free registers are Thumb-2 encodings; ARM
+// mode allows even/odd pairs only.
 #[cfg(not(cb_thumb))]
 compile_error!(
     "cb-core's `dsp` feature needs a Thumb-2 target (thumbv7em-none-eabihf, \
@@ -135,31 +135,32 @@ pub(super) fn dot_pair(w0: &[u8], w1: &[u8], xq: &[u32]) -> (i32, i32) {
     (a0, a1)
 }
 
-/// Expanded words of one position in [`dot_four_rows`]'s buffer: 42 groups of
-/// four taps, so a patch of at most 168 whole taps.
-pub(super) const QUAD_WORDS: usize = 84;
+/// Groups of four taps of [`Quad`]: patches of at most 256 whole taps (the
+/// novelty demo's 16-channel 4 x 4 patches) go four positions at a time.
+pub(super) const QUAD_GROUPS: usize = 64;
+
+/// Four output positions' patches in [`expand`]'s layout, interleaved by
+/// group of four taps: `quad[g][2p..2p + 2]` are position `p`'s two words of
+/// group `g`, so one group of all four positions is 32 contiguous bytes and
+/// the patch length has no bound from `LDRD`'s immediate offsets.
+pub(super) type Quad = [[u32; 8]; QUAD_GROUPS];
 
 /// `sum_i w_c[i] * x_p[i]` for four output positions `p` and each of
 /// `rows` weight rows `c` (`w` holds them back to back, `4 * groups` bytes
-/// each), over the rows' `4 * groups` taps: `xq[p]` is position `p`'s
-/// patch from [`expand`]'s layout. Row `c`'s four sums go to
-/// `sums[c * STRIDE..][..4]`. Each weight word is loaded and split
-/// (`SXTB16`) once for the four positions: 17 instructions per 16
-/// multiply-accumulates, where [`dot_pair`]'s two channels at one position
-/// take 14 per 8; the rows are a loop of the same assembly (its state
-/// between rows in a four-word context on the stack: 15 instructions per
-/// row, where a call per row and the copy of its sums took about 35).
-/// Returns `false`, writing nothing, if `groups` is 0 or exceeds the
-/// buffer, or `w` or `sums` is too short.
-///
-/// The four patches sit `4 * QUAD_WORDS` = 336 bytes apart, so one base
-/// register reaches all of them with `LDRD`'s immediate offsets (at most
-/// 1,020).
+/// each), over the rows' `4 * groups` taps: `xq` holds the four positions'
+/// patches ([`Quad`]). Row `c`'s four sums go to `sums[c * STRIDE..][..4]`.
+/// Each weight word is loaded and split (`SXTB16`) once for the four
+/// positions: 17 instructions per 16 multiply-accumulates, where
+/// [`dot_pair`]'s two channels at one position take 14 per 8; the rows are
+/// a loop of the same assembly (its state between rows in a four-word
+/// context on the stack: 15 instructions per row, where a call per row and
+/// the copy of its sums took about 35). Returns `false`, writing nothing,
+/// if `groups` is 0 or exceeds the buffer, or `w` or `sums` is too short.
 #[inline(never)]
 pub(super) fn dot_four_rows<const STRIDE: usize>(
     w: &[u8],
     rows: usize,
-    xq: &[[u32; QUAD_WORDS]; 4],
+    xq: &Quad,
     groups: usize,
     sums: &mut [i32],
 ) -> bool {
@@ -171,7 +172,7 @@ pub(super) fn dot_four_rows<const STRIDE: usize>(
     let (Some(bytes), Some(reach)) = (bytes, reach) else {
         return false;
     };
-    if groups == 0 || groups > QUAD_WORDS / 2 || bytes > w.len() || reach > sums.len() {
+    if groups == 0 || groups > QUAD_GROUPS || bytes > w.len() || reach > sums.len() {
         return false;
     }
     // xq's address, groups, the next row's sums, rows left.
@@ -183,9 +184,8 @@ pub(super) fn dot_four_rows<const STRIDE: usize>(
     ];
     // SAFETY: row `c < rows` reads the `groups` weight words at `w[4 (c
     // groups + g)..][..4]` (inside `w`: `bytes <= w.len()`, checked above;
-    // unaligned loads are allowed on ARMv7-M) and words `2g`, `2g + 1` of
-    // each of the four rows of `xq`, which `[[u32; QUAD_WORDS]; 4]` lays out
-    // contiguously, 336 bytes apart (`2g + 1 < QUAD_WORDS`, checked above),
+    // unaligned loads are allowed on ARMv7-M) and the eight words of group
+    // `g` of `xq` (`g < groups <= QUAD_GROUPS`, checked above; word-aligned),
     // then writes `sums[c * STRIDE..][..4]` (inside: `reach <= sums.len()`;
     // `STRD` needs the word alignment an `i32` has) and the context words 2
     // and 3 (a local `[usize; 4]`). The flags are clobbered.
@@ -202,16 +202,16 @@ pub(super) fn dot_four_rows<const STRIDE: usize>(
             "ldr {u}, [{w}], #4",
             "sxtb16 {t}, {u}",
             "sxtb16 {u}, {u}, ror #8",
-            "ldrd {x0}, {x1}, [{x}, #336]",
+            "ldrd {x0}, {x1}, [{x}, #8]",
             "smlad {a1}, {t}, {x0}, {a1}",
             "smlad {a1}, {u}, {x1}, {a1}",
-            "ldrd {x0}, {x1}, [{x}, #672]",
+            "ldrd {x0}, {x1}, [{x}, #16]",
             "smlad {a2}, {t}, {x0}, {a2}",
             "smlad {a2}, {u}, {x1}, {a2}",
-            "ldrd {x0}, {x1}, [{x}, #1008]",
+            "ldrd {x0}, {x1}, [{x}, #24]",
             "smlad {a3}, {t}, {x0}, {a3}",
             "smlad {a3}, {u}, {x1}, {a3}",
-            "ldrd {x0}, {x1}, [{x}], #8",
+            "ldrd {x0}, {x1}, [{x}], #32",
             "smlad {a0}, {t}, {x0}, {a0}",
             "smlad {a0}, {u}, {x1}, {a0}",
             "subs {n}, {n}, #1",
@@ -246,8 +246,10 @@ pub(super) fn dot_four_rows<const STRIDE: usize>(
 
 pub(super) use crate::kernels::taps::Taps;
 
-/// `out`'s first `taps.offsets().len() / 2` words from the int16 plane
-/// `plane`: halfword `h` is the value at byte offset `taps.offsets()[h]`,
+/// The patch of `taps.offsets().len() / 4` groups of four taps from the
+/// int16 plane `plane` into `out`, group `g`'s two words at `out[STRIDE g..]
+/// [..2]` (`STRIDE` 2: one patch, contiguous; 8: one position of a
+/// [`Quad`]): halfword `h` is the value at byte offset `taps.offsets()[h]`,
 /// so the table decides the lane order (it is written in [`expand`]'s).
 /// Four taps per pass of the loop: two `LDRD`s of offsets, four `LDRH`s,
 /// two `PKHBT`s, one `STRD` and the loop's two (2.75 instructions per tap,
@@ -256,22 +258,31 @@ pub(super) use crate::kernels::taps::Taps;
 /// reaches, the table's length is not a multiple of four or `out` is
 /// shorter than the patch.
 #[inline(never)]
-pub(super) fn gather_table(plane: &[i16], taps: &Taps<'_>, out: &mut [u32]) -> bool {
+pub(super) fn gather_table<const STRIDE: usize>(
+    plane: &[i16],
+    taps: &Taps<'_>,
+    out: &mut [u32],
+) -> bool {
     let offsets = taps.offsets();
     let n = offsets.len() / 4;
+    let reach = n
+        .checked_sub(1)
+        .and_then(|g| g.checked_mul(STRIDE))
+        .and_then(|w| w.checked_add(2));
     if !taps.fits(0, plane.len().saturating_mul(2))
         || !offsets.len().is_multiple_of(4)
-        || out.len() < 2 * n
-        || n == 0
+        || reach.is_none_or(|r| out.len() < r)
+        || STRIDE < 2
     {
         return false;
     }
     // SAFETY: pass `g < n` reads offsets `4g..4g + 4` (inside the table,
     // whose length is `4n`; a `[u32]` is word-aligned, as `LDRD` needs),
-    // four halfwords of `plane` at those byte offsets (each below `reach`,
-    // which the check above keeps inside the plane), and writes words `2g`
-    // and `2g + 1` of `out` (inside, checked above; word-aligned). The
-    // flags are clobbered by `subs`.
+    // four halfwords of `plane` at those byte offsets (each below the
+    // table's reach, which the check above keeps inside the plane), and
+    // writes words `STRIDE g` and `STRIDE g + 1` of `out` (inside: `n >= 1`
+    // and `STRIDE (n - 1) + 2 <= out.len()`, checked above; word-aligned).
+    // The flags are clobbered by `subs`.
     unsafe {
         asm!(
             "2:",
@@ -283,7 +294,7 @@ pub(super) fn gather_table(plane: &[i16], taps: &Taps<'_>, out: &mut [u32]) -> b
             "ldrh {d}, [{p}, {d}]",
             "pkhbt {a}, {a}, {b}, lsl #16",
             "pkhbt {c}, {c}, {d}, lsl #16",
-            "strd {a}, {c}, [{o}], #8",
+            "strd {a}, {c}, [{o}], #{sb}",
             "subs {n}, {n}, #1",
             "bne 2b",
             t = inout(reg) offsets.as_ptr() => _,
@@ -294,6 +305,7 @@ pub(super) fn gather_table(plane: &[i16], taps: &Taps<'_>, out: &mut [u32]) -> b
             b = out(reg) _,
             c = out(reg) _,
             d = out(reg) _,
+            sb = const STRIDE * 4,
             options(nostack),
         );
     }

@@ -43,17 +43,17 @@ const GROUP: usize = 16;
 const POSITIONS: usize = 16;
 
 /// Halfwords of the zero-padded int16 input [`Source::Plane`] writes on the
-/// stack (4 KiB): enough for the Treasure Hunt networks' layers (8 x 14 x 14
-/// padded) and MNIST-sized ones.
-const PLANE: usize = 2048;
+/// stack (6 KiB): enough for the Treasure Hunt networks' layers (8 x 14 x 14
+/// padded) and the novelty demo's (16 x 13 x 13).
+const PLANE: usize = 3072;
 
 /// The smaller of the two plane buffers (2 KiB; a first layer's 26 x 26),
 /// zeroed instead of the larger one where it is enough.
 const SMALL_PLANE: usize = 1024;
 
-/// Taps of [`Source::Plane`]'s offset table (672 bytes of stack); a longer
-/// patch gathers.
-const TABLE: usize = 2 * arm::QUAD_WORDS;
+/// Taps of [`Source::Plane`]'s offset table (1 KiB of stack): one
+/// [`arm::Quad`]'s; a longer patch gathers.
+const TABLE: usize = 4 * arm::QUAD_GROUPS;
 
 /// Weight bytes of rows padded to whole groups of four taps that the DSP
 /// path copies on the stack; a layer with more (and `k mod 4 != 0`) runs
@@ -75,6 +75,38 @@ enum Source<'a> {
 }
 
 impl Source<'_> {
+    /// Position `[oy, ox]`'s patch into slot `i < 4` of `quad` (see
+    /// [`arm::Quad`]), `k4 / 4` groups; the byte gather expands it into
+    /// `one` (at least `k4 / 2` words) first.
+    fn fill_quad(
+        &self,
+        s: &Conv2dShape,
+        pos: [usize; 2],
+        k: usize,
+        col: &mut [i8],
+        (quad, i): (&mut arm::Quad, usize),
+        one: &mut [u32],
+    ) -> Result<()> {
+        let groups = k.div_ceil(4);
+        match *self {
+            Source::Plane { plane, taps, row } => {
+                let base = pos[0] * s.stride[0] * row + pos[1] * s.stride[1];
+                let out = quad.as_flattened_mut().get_mut(2 * i..).ok_or(PATCH)?;
+                arm::gather_table::<8>(plane.get(base..).ok_or(PATCH)?, &taps, out)
+                    .then_some(())
+                    .ok_or(PATCH)
+            }
+            Source::Gather { .. } => {
+                let one = one.get_mut(..2 * groups).ok_or(PATCH)?;
+                self.fill(s, pos, k, col, one)?;
+                for (g, w) in quad.iter_mut().zip(one.as_chunks::<2>().0) {
+                    g.get_mut(2 * i..2 * i + 2).ok_or(PATCH)?.copy_from_slice(w);
+                }
+                Ok(())
+            }
+        }
+    }
+
     /// Position `[oy, ox]`'s patch into `xq`: `k4 / 2` words in `SXTB16`'s
     /// lane order; taps `k..k4` hold values that meet zero weights.
     fn fill(
@@ -88,7 +120,7 @@ impl Source<'_> {
         match *self {
             Source::Plane { plane, taps, row } => {
                 let base = oy * s.stride[0] * row + ox * s.stride[1];
-                arm::gather_table(plane.get(base..).ok_or(PATCH)?, &taps, xq)
+                arm::gather_table::<2>(plane.get(base..).ok_or(PATCH)?, &taps, xq)
                     .then_some(())
                     .ok_or(PATCH)
             }
@@ -177,16 +209,16 @@ pub(super) fn conv2d_dsp(
     let out = out.get_mut(..outputs).ok_or(OUTPUT)?;
     let groups = k4 / 4;
     let words = k4 / 2;
-    // One position's expanded patch, or four positions' (`arm::dot_four_rows`'s
-    // rows of `QUAD_WORDS`) where they fit.
-    let quads = words <= arm::QUAD_WORDS;
-    let (mut four, mut long);
-    let expanded: &mut [u32] = if quads {
-        four = [0u32; 4 * arm::QUAD_WORDS];
-        &mut four
+    // Four positions' patches where they fit a quad, and one position's
+    // (the positions left over, and every position of a longer patch).
+    let (mut short, mut long, mut quad_buf);
+    let (one, mut quad): (&mut [u32], Option<&mut arm::Quad>) = if groups <= arm::QUAD_GROUPS {
+        short = [0u32; 2 * arm::QUAD_GROUPS];
+        quad_buf = [[0u32; 8]; arm::QUAD_GROUPS];
+        (&mut short, Some(&mut quad_buf))
     } else {
         long = [0u32; PATCH_TAPS / 2];
-        &mut long
+        (&mut long, None)
     };
     let bound = super::requant::sum_bound(k);
     let mut stages = [Prepared::ZERO; GROUP];
@@ -209,26 +241,22 @@ pub(super) fn conv2d_dsp(
         while p0 < positions {
             let m = POSITIONS.min(positions - p0);
             let mut j = 0;
-            while quads && j + 4 <= m {
-                let quad_x = expanded
-                    .as_chunks_mut::<{ arm::QUAD_WORDS }>()
-                    .0
-                    .first_chunk_mut::<4>()
-                    .ok_or(PATCH)?;
-                for (i, xq) in quad_x.iter_mut().enumerate() {
+            while let Some(quad) = quad.as_deref_mut()
+                && j + 4 <= m
+            {
+                for i in 0..4 {
                     let p = p0 + j + i;
-                    let xq = xq.get_mut(..words).ok_or(PATCH)?;
-                    source.fill(s, [p / ow, p % ow], k, col, xq)?;
+                    source.fill_quad(s, [p / ow, p % ow], k, col, (quad, i), one)?;
                 }
                 let dst = sums.get_mut(j..).ok_or(BIAS)?;
-                if !arm::dot_four_rows::<POSITIONS>(rows, n, quad_x, groups, dst) {
+                if !arm::dot_four_rows::<POSITIONS>(rows, n, quad, groups, dst) {
                     return Err(PATCH);
                 }
                 j += 4;
             }
             for j in j..m {
                 let p = p0 + j;
-                let xq = expanded.get_mut(..words).ok_or(PATCH)?;
+                let xq = one.get_mut(..words).ok_or(PATCH)?;
                 source.fill(s, [p / ow, p % ow], k, col, xq)?;
                 let xq = &*xq;
                 let mut pairs = rows.chunks_exact(2 * kr);
@@ -367,18 +395,28 @@ mod tests {
         true
     }
 
-    // The cases below hit both plane sizes and the gather.
-    const _: () = assert!(SMALL_PLANE >= 676 && PLANE >= 1568 && PLANE < 2500);
+    // The cases below hit both plane sizes and the gather, with quads and
+    // without.
+    const _: () = assert!(SMALL_PLANE >= 720 && PLANE >= 2704 && PLANE < 3844);
+    const _: () = assert!(4 * arm::QUAD_GROUPS >= 256 && 4 * arm::QUAD_GROUPS < 320);
 
     #[test]
     fn every_patch_source_matches_the_scalar_kernel() {
-        // The small plane (the firmware's first layer: 26 x 26 padded, 9 taps
-        // on padded weights), the large one (its second: 8 x 14 x 14, 72
-        // taps), and the byte gather past the planes (1 x 48 x 48).
         let cases = [
+            // The firmware's first layer: the small plane, 26 x 26 padded,
+            // 9 taps on padded weights.
             (shape(1, 24, 8, 3, 2, 1), Some(676)),
+            // Its second: the large plane, 8 x 14 x 14, 72 taps.
             (shape(8, 12, 16, 3, 2, 1), Some(1568)),
-            (shape(1, 48, 2, 3, 2, 1), Some(2500)),
+            // The novelty demo's second: 16 x 13 x 13, 256 taps, a full quad.
+            (shape(16, 13, 32, 4, 2, 0), Some(2704)),
+            // 171 taps (padded to 172) from the large plane.
+            (shape(19, 8, 5, 3, 1, 1), Some(1900)),
+            // Past the planes: the byte gather, into quads (1 x 62 x 62).
+            (shape(1, 60, 2, 3, 2, 1), Some(3844)),
+            // 320 taps: longer than a quad and than the table, so gathered
+            // and dotted one position at a time.
+            (shape(20, 6, 4, 4, 1, 0), Some(720)),
             (shape(3, 9, 5, 2, 1, 0), Some(243)),
         ];
         for (i, (s, len)) in cases.into_iter().enumerate() {

@@ -9,7 +9,7 @@ use crate::quant::fixed::{multiply_by_quantized_multiplier, quantize_multiplier}
 use crate::quant::linear::{I32Le, QLinear};
 
 /// Most weights and channels a fixture holds.
-const MAX_WEIGHTS: usize = 4096;
+const MAX_WEIGHTS: usize = 16384;
 const MAX_CHANNELS: usize = 64;
 
 /// The tensors of one layer, owned, in the byte layout the blob has.
