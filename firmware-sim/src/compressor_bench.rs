@@ -51,11 +51,11 @@ pub fn host_bonus_bits(precision: Precision, blob: &[u8], images: &[u8]) -> Resu
         Precision::F32 => {
             let model = Model::from_bytes(blob).context("the f32 demo compressor")?;
             let mut scratch = vec![0.0f32; model.scratch_len()];
-            cb_core::simd::cap(Some(cb_core::simd::Level::Portable));
-            let bits = digits
-                .map(|d| Ok(u64::from(model.posterior(d, &mut scratch)?.bonus.to_bits())))
-                .collect::<Result<Vec<u64>, cb_core::Error>>();
-            cb_core::simd::cap(None);
+            let bits = crate::simulate::with_portable(|| {
+                digits
+                    .map(|d| Ok(u64::from(model.posterior(d, &mut scratch)?.bonus.to_bits())))
+                    .collect::<Result<Vec<u64>, cb_core::Error>>()
+            });
             Ok(bits?)
         }
         Precision::Int8 => {

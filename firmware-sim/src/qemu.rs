@@ -138,8 +138,9 @@ pub fn run_elf(qemu: &str, elf: &Path, work: &Path) -> Result<Printed> {
     Ok(Printed { values, output })
 }
 
-/// Run `elf` under `qemu` in a fresh folder inside `work`, and read back
-/// `telemetry.bin` and the printed values.
+/// Run `elf` under `qemu` with `work` as its working folder (an old
+/// `telemetry.bin` there is removed first), and read back the
+/// `telemetry.bin` it writes and the printed values.
 pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
     std::fs::create_dir_all(work).with_context(|| format!("creating {}", work.display()))?;
     let telemetry = work.join("telemetry.bin");

@@ -65,10 +65,21 @@ pub fn simulate_portable(
     compressor: &[u8],
     scenario: &Scenario,
 ) -> Result<SimRun, AgentError> {
+    with_portable(|| simulate(policy, compressor, scenario))
+}
+
+/// `f` with cb-core capped at its portable f32 kernels, the cap lifted
+/// afterwards. The cap is process-wide: a lock keeps two of these (tests on
+/// several threads) from lifting each other's.
+pub fn with_portable<T>(f: impl FnOnce() -> T) -> T {
+    static CAP: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _held = CAP
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     cb_core::simd::cap(Some(cb_core::simd::Level::Portable));
-    let run = simulate(policy, compressor, scenario);
+    let out = f();
     cb_core::simd::cap(None);
-    run
+    out
 }
 
 /// Run `scenario` with the given policy and compressor blobs.

@@ -6,7 +6,7 @@
 //! Each `src/bin` file is one firmware: the int8 or f32 agent, which embeds
 //! its blobs from `firmware-sim/agent/` and calls [`run`], or the static
 //! novelty demo's compressor alone on ten MNIST digits
-//! (`firmware-sim/novelty-demo/`, [`compressor_bench::run`]).
+//! (`firmware-sim/novelty-demo/`, [`compressor_bench`]).
 #![no_std]
 
 pub mod compressor_bench;

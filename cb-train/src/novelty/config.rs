@@ -162,6 +162,10 @@ impl NoveltyConfig {
                 "seeds, epochs and batch size must be non-empty/positive".into(),
             ));
         }
+        let repeated = |v: &[u64]| v.iter().enumerate().any(|(i, s)| v[..i].contains(s));
+        if repeated(&self.seeds) || repeated(&self.fig3_seeds) {
+            return Err(TrainError::Config("a seed is listed twice".into()));
+        }
         let lr_ok = self.lr.is_finite() && self.lr > 0.0;
         let beta_ok = self.beta.is_finite() && self.beta >= 0.0;
         if !lr_ok || !beta_ok {

@@ -335,10 +335,13 @@ pub fn table1_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
             let _ = write!(t, " {measured} |");
             if seeds {
                 let per_seed = match e.and_then(Table1Entry::seed_mean_sd) {
-                    Some((mean, sd)) => format!(
-                        "{mean:+.2} ± {sd:.2} ({} seeds)",
-                        e.map_or(0, |e| e.per_seed.len())
-                    ),
+                    Some((mean, sd)) => {
+                        let n = e.map_or(0, |e| e.per_seed.len());
+                        format!(
+                            "{mean:+.2} ± {sd:.2} ({n} seed{})",
+                            if n == 1 { "" } else { "s" }
+                        )
+                    }
                     None => "-".into(),
                 };
                 let _ = write!(t, " {per_seed} |");
@@ -405,7 +408,7 @@ fn markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
          reference for the ordering, not for the values. `table1.csv` gives S / mean of \
          the map: the SDR is scale-free, so a nearly constant map (S / mean near 0) can still \
          score high. With more than one seed the SDR is that of the seed-averaged maps, and \
-         `per seed` is the mean ± sd of the signed SDRs of each seed's own maps.\n\n",
+         `per seed` is the mean ± sample sd of the signed SDRs of each seed's own maps.\n\n",
         );
         md.push_str(&table1_markdown(cfg, s));
     }

@@ -48,7 +48,9 @@ pub struct Table1Entry {
     /// Where its signed SDR stands among the map's shuffled cells.
     pub null: Option<sdr::NullSdr>,
     /// The signed SDR of each seed's own heat map, in the order of
-    /// [`NoveltyConfig::seeds`] (seeds whose map is incomplete are left out).
+    /// [`NoveltyConfig::seeds`]: seeds whose map lacks a cell or a target
+    /// class in a cell, or whose SDR is not finite (no spread over `p_d`
+    /// at all), are left out.
     /// The SDR of the seed-averaged map (`sdr`) is not their mean: averaging
     /// maps first removes training noise from both `S` and `D`.
     pub per_seed: Vec<SeedSdr>,
@@ -66,11 +68,18 @@ pub struct SeedSdr {
 }
 
 impl Table1Entry {
-    /// Mean and population standard deviation of the per-seed signed SDRs,
-    /// or `None` without a seed.
+    /// Mean and sample standard deviation (divided by `n - 1`; 0 for one
+    /// seed) of the per-seed signed SDRs, or `None` without a seed.
     pub fn seed_mean_sd(&self) -> Option<(f64, f64)> {
         let v: Vec<f64> = self.per_seed.iter().map(|s| s.signed).collect();
-        mean(&v).map(|m| (m, stats::sd_population(&v)))
+        let m = mean(&v)?;
+        let n = v.len() as f64;
+        let sd = if v.len() > 1 {
+            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+        } else {
+            0.0
+        };
+        Some((m, sd))
     }
 }
 
@@ -130,7 +139,8 @@ pub fn heat_map(
     heat_map_of(cfg, results, method, d, None)
 }
 
-/// [`heat_map`] over the cells of one seed only (`Some(seed)`) or of all.
+/// [`heat_map`] over the cells of one seed only (`Some(seed)`), where a cell
+/// must have every target class of Fig. 4 to count, or of all seeds.
 fn heat_map_of(
     cfg: &NoveltyConfig,
     results: &BTreeMap<String, CellResult>,
@@ -149,10 +159,11 @@ fn heat_map_of(
             acc.entry((i, j)).or_default().push(s);
         }
     }
+    let whole = |v: &&Vec<f64>| seed.is_none() || v.len() == cfg.fig4_targets.len();
     (0..cfg.p_t.len())
         .map(|i| {
             (0..cfg.p_d.len())
-                .map(|j| acc.get(&(i, j)).and_then(|v| mean(v)))
+                .map(|j| acc.get(&(i, j)).filter(whole).and_then(|v| mean(v)))
                 .collect()
         })
         .collect()
@@ -232,7 +243,7 @@ pub fn table1_entry(
         .iter()
         .filter_map(|&seed| {
             let map = complete(&heat_map_of(cfg, results, method, d, Some(seed)))?;
-            let r = sdr::sdr(&map, &cfg.p_t)?;
+            let r = sdr::sdr(&map, &cfg.p_t).filter(|r| r.signed.is_finite())?;
             Some(SeedSdr {
                 seed,
                 signed: r.signed,
@@ -319,9 +330,23 @@ mod tests {
         assert!(e.per_seed[0].signed > 0.0, "seed 3 falls with p_t");
         assert!(e.per_seed[1].signed < 0.0, "seed 5 rises with p_t");
         let (m, sd) = e.seed_mean_sd().unwrap();
-        assert!((m - (e.per_seed[0].signed + e.per_seed[1].signed) / 2.0).abs() < 1e-12);
-        assert!(sd > 0.0);
+        let (a, b) = (e.per_seed[0].signed, e.per_seed[1].signed);
+        assert!((m - (a + b) / 2.0).abs() < 1e-12);
+        // the sample sd of two values is |a - b| / sqrt(2)
+        assert!((sd - (a - b).abs() / 2f64.sqrt()).abs() < 1e-12);
         assert_ne!(e.sdr.unwrap().signed, m);
+    }
+
+    #[test]
+    fn a_seed_missing_a_target_in_a_cell_is_left_out() {
+        let mut cfg = NoveltyConfig::quick("mnist");
+        cfg.seeds = vec![0];
+        cfg.fig4_targets = vec![7, 3];
+        let r = results(&cfg, |_, i, j| (i * 7 + j) as f64);
+        // `results` makes target 7 only: every cell lacks target 3
+        let e = table1_entry(&cfg, &r, Method::Cb, Distraction::RandomBox);
+        assert!(e.per_seed.is_empty());
+        assert!(e.sdr.is_some(), "the averaged map takes what there is");
     }
 
     #[test]

@@ -14,10 +14,5 @@ const SCRATCH_F32: usize = 13_664;
 
 #[entry]
 fn main() -> ! {
-    cb_firmware::compressor_bench::run::<SCRATCH_F32, 0>(
-        cb_onboard::Precision::F32,
-        COMPRESSOR,
-        DIGITS,
-        28 * 28,
-    )
+    cb_firmware::compressor_bench::run_f32::<SCRATCH_F32>(COMPRESSOR, DIGITS, 28 * 28)
 }

@@ -15,10 +15,5 @@ const SCRATCH_I8: usize = 16_384;
 
 #[entry]
 fn main() -> ! {
-    cb_firmware::compressor_bench::run::<0, SCRATCH_I8>(
-        cb_onboard::Precision::Int8,
-        COMPRESSOR,
-        DIGITS,
-        28 * 28,
-    )
+    cb_firmware::compressor_bench::run_int8::<SCRATCH_I8>(COMPRESSOR, DIGITS, 28 * 28)
 }

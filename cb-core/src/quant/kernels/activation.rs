@@ -24,11 +24,15 @@ pub(crate) fn leaky_relu(x: &mut [i8], in_zp: i32, out_zp: i32, identity: Requan
     }
 }
 
-/// [`leaky_relu`] as `level` runs it: at the AVX2 level (on x86-64 hosts; the
-/// firmware runs [`leaky_relu`] as it is), a layer of more than 256 values
-/// goes through a table of [`leaky_relu`]'s outputs for the 256 int8 inputs
-/// (it is a function of the one input value), built by [`leaky_relu`] itself
-/// first, so the outputs are the same bit for bit.
+/// [`leaky_relu`] for a layer: one of more than 256 values goes through a
+/// table of [`leaky_relu`]'s outputs for the 256 int8 inputs (it is a
+/// function of the one input value), built by [`leaky_relu`] itself first,
+/// so the outputs are the same bit for bit. The table costs 256 rescales
+/// once per call and then a load per value, where each value's own rescale
+/// takes about 40 instructions on a Cortex-M4 (the novelty demo's two
+/// leaky ReLUs, 3,504 values, took 180,000 of its 770,000 instructions per
+/// image). Every level runs the same code; `level` is kept for the callers'
+/// uniformity.
 pub(crate) fn leaky_relu_at(
     level: Level,
     x: &mut [i8],
@@ -37,8 +41,8 @@ pub(crate) fn leaky_relu_at(
     identity: Requant,
     alpha: Requant,
 ) {
-    #[cfg(target_arch = "x86_64")]
-    if crate::simd::avx2(level) && x.len() > TABLE {
+    let _ = level;
+    if x.len() > TABLE {
         // table[b] is the output for the input whose byte is b.
         let mut table: [i8; TABLE] = core::array::from_fn(|b| b as u8 as i8);
         leaky_relu(&mut table, in_zp, out_zp, identity, alpha);
@@ -49,13 +53,10 @@ pub(crate) fn leaky_relu_at(
         }
         return;
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = level;
     leaky_relu(x, in_zp, out_zp, identity, alpha);
 }
 
 /// Entries of the leaky ReLU table: one per int8 value.
-#[cfg(target_arch = "x86_64")]
 const TABLE: usize = 256;
 
 #[cfg(test)]
@@ -94,9 +95,8 @@ mod tests {
         ] {
             let identity = quantize_multiplier(id).unwrap();
             let alpha = quantize_multiplier(id * slope).unwrap();
-            // Every int8 input once (the per-value loop at every level), and
-            // three times over in a scrambled order (long enough for the
-            // table of the levels above portable).
+            // Every int8 input once (the per-value loop), and three times
+            // over in a scrambled order (long enough for the table).
             let once = all_int8();
             let thrice: [i8; 768] = core::array::from_fn(|i| ((i * 97 + 11) % 256) as u8 as i8);
             for level in crate::simd::supported() {

@@ -254,9 +254,10 @@ pub(super) use crate::kernels::taps::Taps;
 /// Four taps per pass of the loop: two `LDRD`s of offsets, four `LDRH`s,
 /// two `PKHBT`s, one `STRD` and the loop's two (2.75 instructions per tap,
 /// where gathering the bytes and expanding them took about 20). Returns
-/// `false`, writing nothing, if the plane is shorter than the table
-/// reaches, the table's length is not a multiple of four or `out` is
-/// shorter than the patch.
+/// `false`, writing nothing, if the table is empty or its length not a
+/// multiple of four, the plane is shorter than the table reaches, `STRIDE`
+/// is below 2, or `out` is shorter than `STRIDE (n - 1) + 2` words for `n`
+/// groups.
 #[inline(never)]
 pub(super) fn gather_table<const STRIDE: usize>(
     plane: &[i16],

@@ -88,6 +88,9 @@ impl Source<'_> {
         one: &mut [u32],
     ) -> Result<()> {
         let groups = k.div_ceil(4);
+        if i >= 4 {
+            return Err(PATCH);
+        }
         match *self {
             Source::Plane { plane, taps, row } => {
                 let base = pos[0] * s.stride[0] * row + pos[1] * s.stride[1];

@@ -60,7 +60,8 @@ pub struct Args {
     targets: Option<Vec<String>>,
     /// Override, after --targets: target classes of Fig. 3 only,
     /// comma-separated; `none` skips Fig. 3 (Table 1 and the never-seen
-    /// classes alone).
+    /// classes alone). Part of the settings, so a folder run without it
+    /// needs another --out.
     #[arg(long, value_delimiter = ',')]
     fig3_targets: Option<Vec<String>>,
     /// Override: distractions (box, noise, object), comma-separated; `none`
