@@ -215,9 +215,157 @@ impl ClassMixture {
     }
 }
 
+/// The aggregate posterior of the training codes as `r(Z)`: `r = (1/N)
+/// sum_i N(mu_i, diag(sigma_i^2))` over `N` training posteriors (at most
+/// [`AggregatePosterior::MAX_CODES`], evenly spaced through the training
+/// set). It is the `r(Z)` that makes the paper's Eq. 3 bound on `I(X; Z)`
+/// tight (the bound's gap is `KL[q(Z) || r(Z)]`, `q` the aggregate
+/// posterior), so the KL of a posterior to it is that posterior's share of
+/// the mutual information itself; a density over the codes with one
+/// component per training image, where [`ClassMixture`] has one Gaussian
+/// per label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AggregatePosterior {
+    k: usize,
+    /// Per code and dimension: `mu`, `1 / (2 sigma^2)`.
+    mu: Vec<f64>,
+    inv2: Vec<f64>,
+    /// Per code: `sum_k ln sigma_k`.
+    ln_sigma: Vec<f64>,
+}
+
+impl AggregatePosterior {
+    /// Most training codes kept (the KL costs `N K` terms per posterior).
+    pub const MAX_CODES: usize = 2000;
+
+    /// The aggregate of `codes` (`(mu, sigma)` of each training image, all
+    /// of length `k`), thinned evenly to at most [`Self::MAX_CODES`]; `None`
+    /// without a code, or with a code of another length. A `sigma` that
+    /// underflowed to 0 counts as the smallest positive f64.
+    pub fn new<'c>(k: usize, codes: &[(&'c [f32], &'c [f32])]) -> Option<Self> {
+        if codes.is_empty() || codes.iter().any(|(m, s)| m.len() != k || s.len() != k) {
+            return None;
+        }
+        let n = codes.len().min(Self::MAX_CODES);
+        let mut r = Self {
+            k,
+            mu: Vec::with_capacity(n * k),
+            inv2: Vec::with_capacity(n * k),
+            ln_sigma: Vec::with_capacity(n),
+        };
+        for j in 0..n {
+            let (mu, sigma) = codes[j * codes.len() / n];
+            let mut ln = 0.0;
+            for (&m, &s) in mu.iter().zip(sigma) {
+                let v = (f64::from(s) * f64::from(s)).max(f64::MIN_POSITIVE);
+                r.mu.push(f64::from(m));
+                r.inv2.push(0.5 / v);
+                ln += 0.5 * v.ln();
+            }
+            r.ln_sigma.push(ln);
+        }
+        Some(r)
+    }
+
+    /// Training codes kept.
+    pub fn len(&self) -> usize {
+        self.ln_sigma.len()
+    }
+
+    /// Whether no code is kept (never, for one built by [`Self::new`]).
+    pub fn is_empty(&self) -> bool {
+        self.ln_sigma.is_empty()
+    }
+
+    /// The variational approximation (Hershey and Olsen, 2007) of
+    /// `KL[N(mu, diag(sigma^2)) || r]`: `-ln (1/N) sum_i exp(-KL[p || p_i])`,
+    /// with `KL[p || p_i] = sum_k ln(sigma_ik / sigma_k) + (sigma_k^2 + (mu_k
+    /// - mu_ik)^2) / (2 sigma_ik^2) - 1/2`. NaN for a posterior of another
+    /// length or with a NaN.
+    pub fn kl_variational(&self, mu: &[f32], sigma: &[f32]) -> f64 {
+        if mu.len() != self.k || sigma.len() != self.k {
+            return f64::NAN;
+        }
+        let s2: Vec<f64> = sigma
+            .iter()
+            .map(|&s| (f64::from(s) * f64::from(s)).max(f64::MIN_POSITIVE))
+            .collect();
+        let own_ln: f64 = s2.iter().map(|v| 0.5 * v.ln()).sum();
+        let u: Vec<f64> = mu.iter().map(|&m| f64::from(m)).collect();
+        let half_k = 0.5 * self.k as f64;
+        let kls = self
+            .mu
+            .chunks_exact(self.k)
+            .zip(self.inv2.chunks_exact(self.k))
+            .zip(&self.ln_sigma)
+            .map(|((m, inv2), ln_i)| {
+                let quad: f64 = m
+                    .iter()
+                    .zip(inv2)
+                    .zip(u.iter().zip(&s2))
+                    .map(|((&m, &w), (&u, &v))| (v + (u - m) * (u - m)) * w)
+                    .sum();
+                ln_i - own_ln + quad - half_k
+            });
+        let terms: Vec<f64> = kls.map(|kl| -kl).collect();
+        if terms.iter().any(|t| t.is_nan()) {
+            return f64::NAN;
+        }
+        let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        if !top.is_finite() {
+            return -top;
+        }
+        let mean = terms.iter().map(|t| (t - top).exp()).sum::<f64>() / terms.len() as f64;
+        -(top + mean.ln())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_aggregate_of_one_code_is_that_gaussian() {
+        let (mu, sigma) = ([0.3f32, -1.2], [0.5f32, 2.0]);
+        let r = AggregatePosterior::new(2, &[(&mu[..], &sigma[..])]).unwrap();
+        let g = DiagonalGaussian {
+            mean: mu.iter().map(|&m| f64::from(m)).collect(),
+            var: sigma.iter().map(|&s| f64::from(s * s)).collect(),
+        };
+        for (m, s) in [([0.0f32, 0.0], [1.0f32, 1.0]), ([0.3, -1.2], [0.5, 2.0])] {
+            assert!((r.kl_variational(&m, &s) - g.kl(&m, &s)).abs() < 1e-12);
+        }
+        // its own code is at KL 0
+        assert!(r.kl_variational(&mu, &sigma).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_aggregate_reads_a_code_far_from_every_training_code_as_rarer() {
+        let a = ([0.0f32, 0.0], [0.3f32, 0.3]);
+        let b = ([3.0f32, 3.0], [0.3f32, 0.3]);
+        let codes = [(&a.0[..], &a.1[..]), (&b.0[..], &b.1[..])];
+        let r = AggregatePosterior::new(2, &codes).unwrap();
+        assert_eq!(r.len(), 2);
+        let between = r.kl_variational(&[1.5, 1.5], &[0.3, 0.3]);
+        let at_a = r.kl_variational(&a.0, &a.1);
+        // at a training code: ln 2 (half the mixture) plus a tiny share of b
+        assert!((at_a - 2f64.ln()).abs() < 1e-6, "{at_a}");
+        assert!(between > at_a + 10.0, "{between} vs {at_a}");
+        assert!(r.kl_variational(&[0.0], &[1.0]).is_nan());
+        assert!(AggregatePosterior::new(2, &[]).is_none());
+        assert!(AggregatePosterior::new(3, &codes).is_none());
+    }
+
+    #[test]
+    fn the_aggregate_thins_evenly_to_its_cap() {
+        let mus: Vec<[f32; 1]> = (0..5000).map(|i| [i as f32]).collect();
+        let sig = [1.0f32];
+        let codes: Vec<(&[f32], &[f32])> = mus.iter().map(|m| (&m[..], &sig[..])).collect();
+        let r = AggregatePosterior::new(1, &codes).unwrap();
+        assert_eq!(r.len(), AggregatePosterior::MAX_CODES);
+        assert_eq!(r.mu[1], 2.0, "every 2.5th code: 0, 2, 5, 7, ...");
+        assert_eq!(r.mu[2], 5.0);
+    }
 
     #[test]
     fn the_standard_marginal_gives_cb_core_s_bonus() {

@@ -19,7 +19,10 @@
 //!   one Gaussian per training label ([`crate::marginal::ClassMixture`]), as
 //!   its upper bound and as its variational approximation, and
 //!   `kl-mixture-equal`, the bound with equal weights (the distance to the
-//!   labels' clusters without the rarity of a label).
+//!   labels' clusters without the rarity of a label);
+//! - `kl-aggregate`: the KL to the aggregate posterior of the training codes
+//!   ([`crate::marginal::AggregatePosterior`]), the `r(Z)` that makes the
+//!   paper's bound tight.
 //!
 //! Also recorded per run: the training codes' mean `E[mu_k^2 + sigma_k^2]`
 //! over dimensions (1 at the optimum of the VIB loss for a linear decoder),
@@ -39,7 +42,7 @@ use crate::data::idx::{self, Dataset};
 use crate::error::TrainError;
 use crate::export;
 use crate::json_file::write_json;
-use crate::marginal::{ClassMixtureFit, MarginalFit};
+use crate::marginal::{AggregatePosterior, ClassMixtureFit, MarginalFit};
 use crate::novelty_demo::{RareSubset, mnist_compressor_with_latent, rare_subset};
 use crate::stats::separation;
 use crate::train::{self, TrainConfig};
@@ -69,11 +72,14 @@ pub enum Reading {
     KlMixtureVar,
     /// The upper bound with every label's weight equal.
     KlMixtureEqual,
+    /// The variational approximation of the KL to the aggregate posterior
+    /// of the training codes.
+    KlAggregate,
 }
 
 impl Reading {
     /// All readings, in table order.
-    pub const ALL: [Reading; 9] = [
+    pub const ALL: [Reading; 10] = [
         Reading::Kl,
         Reading::KlMu,
         Reading::KlSigma,
@@ -83,6 +89,7 @@ impl Reading {
         Reading::KlMixture,
         Reading::KlMixtureVar,
         Reading::KlMixtureEqual,
+        Reading::KlAggregate,
     ];
 
     /// Name in files and tables.
@@ -97,6 +104,7 @@ impl Reading {
             Reading::KlMixture => "kl-mixture",
             Reading::KlMixtureVar => "kl-mixture-var",
             Reading::KlMixtureEqual => "kl-mixture-equal",
+            Reading::KlAggregate => "kl-aggregate",
         }
     }
 }
@@ -296,9 +304,11 @@ pub fn run_one(cfg: &ProbeConfig, data: &Dataset, s: &Setting) -> Result<ProbeRu
     let mut mixture_fit = ClassMixtureFit::new(k, 10);
     let (mut kl_sum, mut second) = (0.0f64, 0.0f64);
     let n_train = labels.len();
+    let mut codes: Vec<(Vec<f32>, Vec<f32>)> = Vec::with_capacity(n_train);
     for (x, &y) in images.chunks_exact(28 * 28).zip(&labels) {
         // the subset is on the trainer's [0, 1] scale, which cb-core takes
         let p = model.posterior(x, &mut scratch)?;
+        codes.push((p.mu.to_vec(), p.sigma.to_vec()));
         fit.add(p.mu, p.sigma);
         if !mixture_fit.add(usize::from(y), p.mu, p.sigma) {
             return Err(TrainError::Internal("a training label outside 0-9"));
@@ -315,6 +325,8 @@ pub fn run_one(cfg: &ProbeConfig, data: &Dataset, s: &Setting) -> Result<ProbeRu
     let means_fit = fit.fit_means().ok_or_else(none)?;
     let mixture = mixture_fit.fit().ok_or_else(none)?;
     let equal = mixture.equal_weights();
+    let views: Vec<(&[f32], &[f32])> = codes.iter().map(|(m, s)| (&m[..], &s[..])).collect();
+    let aggregate = AggregatePosterior::new(k, &views).ok_or_else(none)?;
 
     let test = &data.test;
     let mut scores: BTreeMap<Reading, Vec<Vec<f64>>> = Reading::ALL
@@ -334,6 +346,10 @@ pub fn run_one(cfg: &ProbeConfig, data: &Dataset, s: &Setting) -> Result<ProbeRu
             (Reading::KlMixture, mixture.kl_bound(p.mu, p.sigma)),
             (Reading::KlMixtureVar, mixture.kl_variational(p.mu, p.sigma)),
             (Reading::KlMixtureEqual, equal.kl_bound(p.mu, p.sigma)),
+            (
+                Reading::KlAggregate,
+                aggregate.kl_variational(p.mu, p.sigma),
+            ),
         ];
         for (r, v) in values {
             if !v.is_finite() {
