@@ -279,9 +279,9 @@ impl AggregatePosterior {
 
     /// The variational approximation (Hershey and Olsen, 2007) of
     /// `KL[N(mu, diag(sigma^2)) || r]`: `-ln (1/N) sum_i exp(-KL[p || p_i])`,
-    /// with `KL[p || p_i] = sum_k ln(sigma_ik / sigma_k) + (sigma_k^2 + (mu_k
-    /// - mu_ik)^2) / (2 sigma_ik^2) - 1/2`. NaN for a posterior of another
-    /// length or with a NaN.
+    /// with `KL[p || p_i] = sum_k ln(sigma_ik / sigma_k) + (sigma_k^2 +
+    /// (mu_k - mu_ik)^2) / (2 sigma_ik^2) - 1/2`. NaN for a posterior of
+    /// another length or with a NaN.
     pub fn kl_variational(&self, mu: &[f32], sigma: &[f32]) -> f64 {
         if mu.len() != self.k || sigma.len() != self.k {
             return f64::NAN;
