@@ -51,6 +51,13 @@ pub enum Method {
     /// out-of-distribution score (Alemi et al., 2018). Static experiment
     /// only: it needs the training labels.
     CbMix,
+    /// CB's compressor, trained exactly as for CB; bonus = the KL of the
+    /// posterior from the aggregate posterior of (up to 2,000) training
+    /// codes, `r(Z) = (1/N) sum_i p(Z|x_i)`, the `r(Z)` that makes the
+    /// paper's bound tight (its variational approximation;
+    /// [`crate::marginal::AggregatePosterior`]). Static experiment only, and
+    /// only when asked for (`--methods`).
+    CbAgg,
     /// CB trained without the KL term; bonus = summed posterior sigma.
     CbNoKl,
     /// Random Network Distillation: the predictor's error.
@@ -65,11 +72,12 @@ pub enum Method {
 
 impl Method {
     /// Every method, in table order.
-    pub const ALL: [Method; 9] = [
+    pub const ALL: [Method; 10] = [
         Method::Cb,
         Method::CbStd,
         Method::CbSigma,
         Method::CbMix,
+        Method::CbAgg,
         Method::CbNoKl,
         Method::Rnd,
         Method::Dynamics,
@@ -124,6 +132,18 @@ impl Method {
         Method::SimHash,
     ];
 
+    /// Every method `cb-train novelty` accepts: [`Method::STATIC`] and
+    /// CB-agg.
+    pub const STATIC_ACCEPTED: [Method; 7] = [
+        Method::Cb,
+        Method::CbSigma,
+        Method::CbMix,
+        Method::CbAgg,
+        Method::CbNoKl,
+        Method::Rnd,
+        Method::SimHash,
+    ];
+
     /// Whether the method's bonus comes from a compressor trained with the
     /// KL term on the extrinsic return (CB, CB-std, CB-sigma): the methods
     /// whose final return the Treasure Hunt report tests against the others.
@@ -132,10 +152,13 @@ impl Method {
     }
 
     /// Whether the bonus is read from CB's compressor trained with the KL
-    /// term (CB, CB-sigma and CB-mix share one training in the static
-    /// experiment).
+    /// term (CB, CB-sigma, CB-mix and CB-agg share one training in the
+    /// static experiment).
     pub fn reads_cb_compressor(self) -> bool {
-        matches!(self, Method::Cb | Method::CbSigma | Method::CbMix)
+        matches!(
+            self,
+            Method::Cb | Method::CbSigma | Method::CbMix | Method::CbAgg
+        )
     }
 
     /// The key in files, folders, settings and flags (serde's spelling).
@@ -145,6 +168,7 @@ impl Method {
             Method::CbStd => "cb-std",
             Method::CbSigma => "cb-sigma",
             Method::CbMix => "cb-mix",
+            Method::CbAgg => "cb-agg",
             Method::CbNoKl => "cb-no-kl",
             Method::Rnd => "rnd",
             Method::Dynamics => "dynamics",
@@ -160,6 +184,7 @@ impl Method {
             Method::CbStd => "CB-std",
             Method::CbSigma => "CB-sigma",
             Method::CbMix => "CB-mix",
+            Method::CbAgg => "CB-agg",
             Method::CbNoKl => "CB-noKL",
             Method::Rnd => "RND",
             Method::Dynamics => "Dynamics",
@@ -230,7 +255,13 @@ mod tests {
         assert!(
             Method::ALL
                 .iter()
-                .all(|m| Method::TREASURE_HUNT.contains(m) || Method::STATIC.contains(m))
+                .all(|m| Method::TREASURE_HUNT.contains(m) || Method::STATIC_ACCEPTED.contains(m))
         );
+        assert!(
+            Method::STATIC
+                .iter()
+                .all(|m| Method::STATIC_ACCEPTED.contains(m))
+        );
+        assert!(!Method::STATIC.contains(&Method::CbAgg));
     }
 }

@@ -146,11 +146,15 @@ impl NoveltyConfig {
         {
             return Err(TrainError::Config("target classes must be 0-9".into()));
         }
-        if let Some(m) = self.methods.iter().find(|m| !Method::STATIC.contains(m)) {
+        if let Some(m) = self
+            .methods
+            .iter()
+            .find(|m| !Method::STATIC_ACCEPTED.contains(m))
+        {
             return Err(TrainError::Config(format!(
                 "{} is not a static novelty measure (the static experiment has {})",
                 m.key(),
-                Method::STATIC.map(Method::key).join(", ")
+                Method::STATIC_ACCEPTED.map(Method::key).join(", ")
             )));
         }
         if self.seeds.is_empty()
@@ -191,11 +195,11 @@ impl NoveltyConfig {
     }
 
     /// The methods of the Fig. 3 cells: CB (the paper's figure) always, then
-    /// CB-sigma and CB-mix when they are among `methods` (read from the same
-    /// compressor).
+    /// CB-sigma, CB-mix and CB-agg when they are among `methods` (read from
+    /// the same compressor).
     pub fn fig3_methods(&self) -> Vec<Method> {
         let mut v = vec![Method::Cb];
-        for m in [Method::CbSigma, Method::CbMix] {
+        for m in [Method::CbSigma, Method::CbMix, Method::CbAgg] {
             if self.methods.contains(&m) {
                 v.push(m);
             }

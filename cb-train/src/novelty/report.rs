@@ -454,6 +454,11 @@ fn fig3_markdown(cfg: &NoveltyConfig, s: &Summary) -> String {
                 "CB-mix reads the same compressors as CB: the KL to a mixture of one Gaussian per training label fitted to the training codes, weighted by the labels' shares (its upper bound `min_y KL[p || N_y] - ln pi_y`).\n\n",
             );
         }
+        if *method == Method::CbAgg {
+            md.push_str(
+                "CB-agg reads the same compressors as CB: the KL to the aggregate posterior of up to 2,000 training codes, `(1/N) sum_i p(Z|x_i)` (its variational approximation).\n\n",
+            );
+        }
         md.push_str("| class | ");
         for p in &cfg.fig3_p_t {
             let _ = write!(md, "p_t {p:.1} | ");

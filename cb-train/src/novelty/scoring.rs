@@ -1,5 +1,5 @@
 //! Training one method on a training set and scoring test images with it:
-//! CB, its readings CB-sigma and CB-mix, and CB-noKL (the compressor, scored
+//! CB, its readings CB-sigma, CB-mix and CB-agg, and CB-noKL (the compressor, scored
 //! by cb-core), RND (predictor and
 //! target, scored by cb-core) and SimHash (counts).
 
@@ -9,7 +9,7 @@ use cb_core::blob::Preprocess;
 
 use crate::error::TrainError;
 use crate::export;
-use crate::marginal::{ClassMixture, ClassMixtureFit};
+use crate::marginal::{AggregatePosterior, ClassMixture, ClassMixtureFit};
 use crate::novelty::config::{Method, NoveltyConfig, Unit};
 use crate::novelty::data::TrainingSet;
 use crate::novelty::rnd;
@@ -30,15 +30,15 @@ pub(crate) struct Scored {
     pub method: Method,
     /// Bonus of each test image, in test order.
     pub bonuses: Vec<f64>,
-    /// Training and scoring time. CB, CB-sigma and CB-mix share one
+    /// Training and scoring time. CB, CB-sigma, CB-mix and CB-agg share one
     /// training, which is charged to the first of them in `methods` (CB in
     /// every experiment); the others show their scoring time only (CB-mix's
-    /// includes reading the training codes).
+    /// and CB-agg's include reading the training codes).
     pub seconds: f64,
 }
 
 /// Train each of `methods` on a training set and score the test images,
-/// training CB's compressor once for CB, CB-sigma and CB-mix.
+/// training CB's compressor once for CB and its readings.
 pub(crate) fn score_all(
     cfg: &NoveltyConfig,
     methods: &[Method],
@@ -63,6 +63,10 @@ pub(crate) fn score_all(
                 Method::CbMix => {
                     let mixture = class_mixture(&model, set)?;
                     read_posteriors(&model, test, |p| mixture.kl_bound(p.mu, p.sigma))?
+                }
+                Method::CbAgg => {
+                    let aggregate = aggregate_posterior(&model, set)?;
+                    read_posteriors(&model, test, |p| aggregate.kl_variational(p.mu, p.sigma))?
                 }
                 _ => read_posteriors(&model, test, |p| f64::from(p.kl_variance_part()))?,
             }
@@ -118,6 +122,29 @@ fn class_mixture(
         .ok_or_else(|| TrainError::MissingData("no training images for CB-mix".into()))
 }
 
+/// The aggregate posterior of the training set's codes under `model`
+/// (CB-agg's `r(Z)`).
+fn aggregate_posterior(
+    model: &cb_core::Model<'_>,
+    set: &TrainingSet,
+) -> Result<AggregatePosterior, TrainError> {
+    let mut scratch = vec![0.0f32; model.scratch_len()];
+    let k = model
+        .latent_len()
+        .ok_or(TrainError::Internal("CB blob without a compressor head"))?;
+    let codes = set
+        .images
+        .chunks_exact(28 * 28)
+        .map(|x| {
+            let p = model.posterior(x, &mut scratch)?;
+            Ok((p.mu.to_vec(), p.sigma.to_vec()))
+        })
+        .collect::<Result<Vec<_>, TrainError>>()?;
+    let views: Vec<(&[f32], &[f32])> = codes.iter().map(|(m, s)| (&m[..], &s[..])).collect();
+    AggregatePosterior::new(k, &views)
+        .ok_or_else(|| TrainError::MissingData("no training images for CB-agg".into()))
+}
+
 /// `read` of each test image's posterior under `model`.
 fn read_posteriors(
     model: &cb_core::Model<'_>,
@@ -143,8 +170,8 @@ fn score(
     let arch = mnist_compressor();
     let len = 28 * 28;
     match method {
-        Method::Cb | Method::CbSigma | Method::CbMix => Err(TrainError::Internal(
-            "CB, CB-sigma and CB-mix are scored from one shared compressor by score_all",
+        Method::Cb | Method::CbSigma | Method::CbMix | Method::CbAgg => Err(TrainError::Internal(
+            "CB and its readings are scored from one shared compressor by score_all",
         )),
         Method::CbNoKl => {
             let blob = train_compressor(cfg, 0.0, unit, set)?;

@@ -35,7 +35,7 @@ pub fn build(
         Method::Dynamics => Box::new(DynamicsBonus::new(cfg, seed)?),
         Method::SimHash => Box::new(SimHashBonus::new(cfg, seed)?),
         Method::None => Box::new(NoBonus),
-        Method::CbMix => {
+        Method::CbMix | Method::CbAgg => {
             return Err(TrainError::Config(format!(
                 "{} is a reading of the static experiment, not a Treasure Hunt bonus",
                 method.label()

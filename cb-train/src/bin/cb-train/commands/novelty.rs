@@ -72,6 +72,11 @@ pub struct Args {
     /// comma-separated; `none` skips it.
     #[arg(long, value_delimiter = ',')]
     heldout_classes: Option<Vec<String>>,
+    /// Override: the methods, comma-separated (cb, cb-sigma, cb-mix,
+    /// cb-agg, cb-no-kl, rnd, sim-hash; the default is all but cb-agg).
+    /// Fig. 3 always runs CB and the readings of its compressor among them.
+    #[arg(long, value_delimiter = ',')]
+    methods: Option<Vec<cb_train::novelty::experiment::Method>>,
 }
 
 /// The experiment's settings: the mode's, then each override.
@@ -114,6 +119,9 @@ fn config(a: &Args) -> Result<NoveltyConfig> {
     }
     if let Some(h) = &a.heldout_classes {
         cfg.heldout_classes = classes("--heldout-classes", h)?;
+    }
+    if let Some(m) = &a.methods {
+        cfg.methods = m.clone();
     }
     Ok(cfg)
 }
