@@ -152,7 +152,8 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
             | Method::CbStd
             | Method::CbNoKl
             | Method::CbSigma
-            | Method::CbMix => {
+            | Method::CbMix
+            | Method::CbAgg => {
                 let before = m.train_step(&b, &all).unwrap();
                 let mut after = before;
                 for _ in 0..60 {
