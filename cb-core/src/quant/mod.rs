@@ -246,8 +246,7 @@ impl<'a> QuantModel<'a> {
                     out_zp,
                     identity,
                     alpha,
-                } => kernels::leaky_relu_at(
-                    level,
+                } => kernels::leaky_relu_layer(
                     first_mut(cur, *n)?,
                     *in_zp,
                     *out_zp,

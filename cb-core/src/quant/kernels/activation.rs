@@ -2,7 +2,6 @@
 
 use crate::blob::Requant;
 use crate::quant::fixed::multiply_by_quantized_multiplier;
-use crate::simd::Level;
 
 /// ReLU in place: real `max(x, 0)` is `max(q, zp)` on the same scale.
 pub(crate) fn relu(x: &mut [i8], zp: i32) {
@@ -31,17 +30,14 @@ pub(crate) fn leaky_relu(x: &mut [i8], in_zp: i32, out_zp: i32, identity: Requan
 /// once per call and then a load per value, where each value's own rescale
 /// takes about 40 instructions on a Cortex-M4 (the novelty demo's two
 /// leaky ReLUs, 3,504 values, took 180,000 of its 770,000 instructions per
-/// image). Every level runs the same code; `level` is kept for the callers'
-/// uniformity.
-pub(crate) fn leaky_relu_at(
-    level: Level,
+/// image). The same code on every platform and level.
+pub(crate) fn leaky_relu_layer(
     x: &mut [i8],
     in_zp: i32,
     out_zp: i32,
     identity: Requant,
     alpha: Requant,
 ) {
-    let _ = level;
     if x.len() > TABLE {
         // table[b] is the output for the input whose byte is b.
         let mut table: [i8; TABLE] = core::array::from_fn(|b| b as u8 as i8);
@@ -99,23 +95,21 @@ mod tests {
             // over in a scrambled order (long enough for the table).
             let once = all_int8();
             let thrice: [i8; 768] = core::array::from_fn(|i| ((i * 97 + 11) % 256) as u8 as i8);
-            for level in crate::simd::supported() {
-                for x in [&once[..], &thrice[..]] {
-                    let mut y = [0i8; 768];
-                    let y = &mut y[..x.len()];
-                    y.copy_from_slice(x);
-                    leaky_relu_at(level, y, in_zp, out_zp, identity, alpha);
-                    for (&q, &v) in x.iter().zip(y.iter()) {
-                        let d = i64::from(i32::from(q) - in_zp);
-                        let r = if d >= 0 { identity } else { alpha };
-                        // `oracle` is `clamp(mbqm(d, r) + out_zp)` in i64.
-                        assert_eq!(
-                            v,
-                            oracle(d, r, out_zp),
-                            "{} input {q} ({id}, {slope})",
-                            level.name()
-                        );
-                    }
+            for x in [&once[..], &thrice[..]] {
+                let mut y = [0i8; 768];
+                let y = &mut y[..x.len()];
+                y.copy_from_slice(x);
+                leaky_relu_layer(y, in_zp, out_zp, identity, alpha);
+                for (&q, &v) in x.iter().zip(y.iter()) {
+                    let d = i64::from(i32::from(q) - in_zp);
+                    let r = if d >= 0 { identity } else { alpha };
+                    // `oracle` is `clamp(mbqm(d, r) + out_zp)` in i64.
+                    assert_eq!(
+                        v,
+                        oracle(d, r, out_zp),
+                        "{} values, input {q} ({id}, {slope})",
+                        x.len()
+                    );
                 }
             }
         }
@@ -127,10 +121,8 @@ mod tests {
         // -31.75 -> -32, 127 -> 127.
         let identity = quantize_multiplier(1.0).unwrap();
         let alpha = quantize_multiplier(0.25).unwrap();
-        for level in crate::simd::supported() {
-            let mut x = [8i8, -8, -127, 127, 0];
-            leaky_relu_at(level, &mut x, 0, 0, identity, alpha);
-            assert_eq!(x, [8, -2, -32, 127, 0]);
-        }
+        let mut x = [8i8, -8, -127, 127, 0];
+        leaky_relu_layer(&mut x, 0, 0, identity, alpha);
+        assert_eq!(x, [8, -2, -32, 127, 0]);
     }
 }
