@@ -199,31 +199,37 @@ impl ClassMixture {
     /// [`Self::kl_bound`] and at least it minus the log of the number of
     /// components. NaN if any term is NaN.
     pub fn kl_variational(&self, mu: &[f32], sigma: &[f32]) -> f64 {
-        let terms: Vec<f64> = self
-            .components
-            .iter()
-            .map(|(ln_pi, g)| ln_pi - g.kl(mu, sigma))
-            .collect();
-        if terms.iter().any(|t| t.is_nan()) {
-            return f64::NAN;
-        }
-        let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        if !top.is_finite() {
-            return -top;
-        }
-        -(top + terms.iter().map(|t| (t - top).exp()).sum::<f64>().ln())
+        neg_log_sum_exp(
+            self.components
+                .iter()
+                .map(|(ln_pi, g)| ln_pi - g.kl(mu, sigma)),
+        )
     }
+}
+
+/// `-ln sum_i exp(t_i)`, computed from the largest term (the variational
+/// approximations of a KL to a mixture); NaN if any term is NaN, infinite
+/// when every term is `-inf` (or there is none).
+fn neg_log_sum_exp(terms: impl Iterator<Item = f64>) -> f64 {
+    let terms: Vec<f64> = terms.collect();
+    if terms.iter().any(|t| t.is_nan()) {
+        return f64::NAN;
+    }
+    let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !top.is_finite() {
+        return -top;
+    }
+    -(top + terms.iter().map(|t| (t - top).exp()).sum::<f64>().ln())
 }
 
 /// The aggregate posterior of the training codes as `r(Z)`: `r = (1/N)
 /// sum_i N(mu_i, diag(sigma_i^2))` over `N` training posteriors (at most
-/// [`AggregatePosterior::MAX_CODES`], evenly spaced through the training
-/// set). It is the `r(Z)` that makes the paper's Eq. 3 bound on `I(X; Z)`
-/// tight (the bound's gap is `KL[q(Z) || r(Z)]`, `q` the aggregate
-/// posterior), so the KL of a posterior to it is that posterior's share of
-/// the mutual information itself; a density over the codes with one
-/// component per training image, where [`ClassMixture`] has one Gaussian
-/// per label.
+/// [`AggregateFit::MAX_CODES`], evenly spaced through the training set). It
+/// is the `r(Z)` that makes the paper's Eq. 3 bound on `I(X; Z)` tight (the
+/// bound's gap is `KL[q(Z) || r(Z)]`, `q` the aggregate posterior), so the
+/// KL of a posterior to it is that posterior's share of the mutual
+/// information itself; a density over the codes with one component per
+/// training image, where [`ClassMixture`] has one Gaussian per label.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AggregatePosterior {
     k: usize,
@@ -234,29 +240,56 @@ pub struct AggregatePosterior {
     ln_sigma: Vec<f64>,
 }
 
-impl AggregatePosterior {
-    /// Most training codes kept (the KL costs `N K` terms per posterior).
+/// The training posteriors, to fit an [`AggregatePosterior`] from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AggregateFit {
+    k: usize,
+    mu: Vec<f32>,
+    sigma: Vec<f32>,
+}
+
+impl AggregateFit {
+    /// Most training codes the fit keeps (the KL costs `N K` terms per
+    /// posterior).
     pub const MAX_CODES: usize = 2000;
 
-    /// The aggregate of `codes` (`(mu, sigma)` of each training image, all
-    /// of length `k`), thinned evenly to at most [`Self::MAX_CODES`]; `None`
-    /// without a code, or with a code of another length. A `sigma` that
-    /// underflowed to 0 counts as the smallest positive f64.
-    pub fn new<'c>(k: usize, codes: &[(&'c [f32], &'c [f32])]) -> Option<Self> {
-        if codes.is_empty() || codes.iter().any(|(m, s)| m.len() != k || s.len() != k) {
-            return None;
+    /// No posteriors yet, of `k` dimensions.
+    pub fn new(k: usize) -> Self {
+        Self {
+            k,
+            mu: Vec::new(),
+            sigma: Vec::new(),
         }
-        let n = codes.len().min(Self::MAX_CODES);
-        let mut r = Self {
+    }
+
+    /// Add the posterior of a training image; `false` (and nothing added)
+    /// if it is not `k` long.
+    pub fn add(&mut self, mu: &[f32], sigma: &[f32]) -> bool {
+        if mu.len() != self.k || sigma.len() != self.k {
+            return false;
+        }
+        self.mu.extend_from_slice(mu);
+        self.sigma.extend_from_slice(sigma);
+        true
+    }
+
+    /// The aggregate of the posteriors added, thinned evenly to at most
+    /// [`Self::MAX_CODES`]; `None` before the first (or for `k = 0`). A
+    /// `sigma` that underflowed to 0 counts as the smallest positive f64.
+    pub fn fit(&self) -> Option<AggregatePosterior> {
+        let k = self.k;
+        let all = self.mu.len().checked_div(k).filter(|&n| n > 0)?;
+        let n = all.min(Self::MAX_CODES);
+        let mut r = AggregatePosterior {
             k,
             mu: Vec::with_capacity(n * k),
             inv2: Vec::with_capacity(n * k),
             ln_sigma: Vec::with_capacity(n),
         };
         for j in 0..n {
-            let (mu, sigma) = codes[j * codes.len() / n];
+            let at = (j * all / n) * k;
             let mut ln = 0.0;
-            for (&m, &s) in mu.iter().zip(sigma) {
+            for (&m, &s) in self.mu[at..at + k].iter().zip(&self.sigma[at..at + k]) {
                 let v = (f64::from(s) * f64::from(s)).max(f64::MIN_POSITIVE);
                 r.mu.push(f64::from(m));
                 r.inv2.push(0.5 / v);
@@ -266,13 +299,15 @@ impl AggregatePosterior {
         }
         Some(r)
     }
+}
 
+impl AggregatePosterior {
     /// Training codes kept.
     pub fn len(&self) -> usize {
         self.ln_sigma.len()
     }
 
-    /// Whether no code is kept (never, for one built by [`Self::new`]).
+    /// Whether no code is kept (never, for one from [`AggregateFit::fit`]).
     pub fn is_empty(&self) -> bool {
         self.ln_sigma.is_empty()
     }
@@ -292,31 +327,24 @@ impl AggregatePosterior {
             .collect();
         let own_ln: f64 = s2.iter().map(|v| 0.5 * v.ln()).sum();
         let u: Vec<f64> = mu.iter().map(|&m| f64::from(m)).collect();
-        let half_k = 0.5 * self.k as f64;
-        let kls = self
-            .mu
-            .chunks_exact(self.k)
-            .zip(self.inv2.chunks_exact(self.k))
-            .zip(&self.ln_sigma)
-            .map(|((m, inv2), ln_i)| {
-                let quad: f64 = m
-                    .iter()
-                    .zip(inv2)
-                    .zip(u.iter().zip(&s2))
-                    .map(|((&m, &w), (&u, &v))| (v + (u - m) * (u - m)) * w)
-                    .sum();
-                ln_i - own_ln + quad - half_k
-            });
-        let terms: Vec<f64> = kls.map(|kl| -kl).collect();
-        if terms.iter().any(|t| t.is_nan()) {
-            return f64::NAN;
-        }
-        let top = terms.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        if !top.is_finite() {
-            return -top;
-        }
-        let mean = terms.iter().map(|t| (t - top).exp()).sum::<f64>() / terms.len() as f64;
-        -(top + mean.ln())
+        // `ln (1/N)` folded into every term
+        let shift = 0.5 * self.k as f64 - (self.len().max(1) as f64).ln();
+        neg_log_sum_exp(
+            self.mu
+                .chunks_exact(self.k)
+                .zip(self.inv2.chunks_exact(self.k))
+                .zip(&self.ln_sigma)
+                .map(|((m, inv2), ln_i)| {
+                    let quad: f64 = m
+                        .iter()
+                        .zip(inv2)
+                        .zip(u.iter().zip(&s2))
+                        .map(|((&m, &w), (&u, &v))| (v + (u - m) * (u - m)) * w)
+                        .sum();
+                    // -KL[p || p_i] + ln (1/N)
+                    own_ln - ln_i - quad + shift
+                }),
+        )
     }
 }
 
@@ -327,7 +355,9 @@ mod tests {
     #[test]
     fn the_aggregate_of_one_code_is_that_gaussian() {
         let (mu, sigma) = ([0.3f32, -1.2], [0.5f32, 2.0]);
-        let r = AggregatePosterior::new(2, &[(&mu[..], &sigma[..])]).unwrap();
+        let mut fit = AggregateFit::new(2);
+        assert!(fit.add(&mu, &sigma));
+        let r = fit.fit().unwrap();
         let g = DiagonalGaussian {
             mean: mu.iter().map(|&m| f64::from(m)).collect(),
             var: sigma.iter().map(|&s| f64::from(s * s)).collect(),
@@ -343,8 +373,11 @@ mod tests {
     fn the_aggregate_reads_a_code_far_from_every_training_code_as_rarer() {
         let a = ([0.0f32, 0.0], [0.3f32, 0.3]);
         let b = ([3.0f32, 3.0], [0.3f32, 0.3]);
-        let codes = [(&a.0[..], &a.1[..]), (&b.0[..], &b.1[..])];
-        let r = AggregatePosterior::new(2, &codes).unwrap();
+        let mut fit = AggregateFit::new(2);
+        assert!(AggregateFit::new(2).fit().is_none());
+        assert!(fit.add(&a.0, &a.1) && fit.add(&b.0, &b.1));
+        assert!(!fit.add(&[0.0; 3], &[1.0; 3]), "a code of another length");
+        let r = fit.fit().unwrap();
         assert_eq!(r.len(), 2);
         let between = r.kl_variational(&[1.5, 1.5], &[0.3, 0.3]);
         let at_a = r.kl_variational(&a.0, &a.1);
@@ -352,17 +385,16 @@ mod tests {
         assert!((at_a - 2f64.ln()).abs() < 1e-6, "{at_a}");
         assert!(between > at_a + 10.0, "{between} vs {at_a}");
         assert!(r.kl_variational(&[0.0], &[1.0]).is_nan());
-        assert!(AggregatePosterior::new(2, &[]).is_none());
-        assert!(AggregatePosterior::new(3, &codes).is_none());
     }
 
     #[test]
     fn the_aggregate_thins_evenly_to_its_cap() {
-        let mus: Vec<[f32; 1]> = (0..5000).map(|i| [i as f32]).collect();
-        let sig = [1.0f32];
-        let codes: Vec<(&[f32], &[f32])> = mus.iter().map(|m| (&m[..], &sig[..])).collect();
-        let r = AggregatePosterior::new(1, &codes).unwrap();
-        assert_eq!(r.len(), AggregatePosterior::MAX_CODES);
+        let mut fit = AggregateFit::new(1);
+        for i in 0..5000 {
+            assert!(fit.add(&[i as f32], &[1.0]));
+        }
+        let r = fit.fit().unwrap();
+        assert_eq!(r.len(), AggregateFit::MAX_CODES);
         assert_eq!(r.mu[1], 2.0, "every 2.5th code: 0, 2, 5, 7, ...");
         assert_eq!(r.mu[2], 5.0);
     }

@@ -4,11 +4,13 @@
 
 /// Mean and sample standard deviation (0 for one value; NaNs skipped).
 pub fn mean_sd(v: &[f32]) -> (f64, f64, usize) {
-    let v: Vec<f64> = v
-        .iter()
-        .filter(|x| x.is_finite())
-        .map(|&x| f64::from(x))
-        .collect();
+    let v: Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
+    mean_sd_f64(&v)
+}
+
+/// [`mean_sd`] of f64 values.
+pub fn mean_sd_f64(v: &[f64]) -> (f64, f64, usize) {
+    let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     let n = v.len();
     if n == 0 {
         return (f64::NAN, f64::NAN, 0);

@@ -42,7 +42,7 @@ use crate::data::idx::{self, Dataset};
 use crate::error::TrainError;
 use crate::export;
 use crate::json_file::write_json;
-use crate::marginal::{AggregatePosterior, ClassMixtureFit, MarginalFit};
+use crate::marginal::{AggregateFit, ClassMixtureFit, MarginalFit};
 use crate::novelty_demo::{RareSubset, mnist_compressor_with_latent, rare_subset};
 use crate::stats::separation;
 use crate::train::{self, TrainConfig};
@@ -304,11 +304,11 @@ pub fn run_one(cfg: &ProbeConfig, data: &Dataset, s: &Setting) -> Result<ProbeRu
     let mut mixture_fit = ClassMixtureFit::new(k, 10);
     let (mut kl_sum, mut second) = (0.0f64, 0.0f64);
     let n_train = labels.len();
-    let mut codes: Vec<(Vec<f32>, Vec<f32>)> = Vec::with_capacity(n_train);
+    let mut aggregate_fit = AggregateFit::new(k);
     for (x, &y) in images.chunks_exact(28 * 28).zip(&labels) {
         // the subset is on the trainer's [0, 1] scale, which cb-core takes
         let p = model.posterior(x, &mut scratch)?;
-        codes.push((p.mu.to_vec(), p.sigma.to_vec()));
+        aggregate_fit.add(p.mu, p.sigma);
         fit.add(p.mu, p.sigma);
         if !mixture_fit.add(usize::from(y), p.mu, p.sigma) {
             return Err(TrainError::Internal("a training label outside 0-9"));
@@ -325,8 +325,7 @@ pub fn run_one(cfg: &ProbeConfig, data: &Dataset, s: &Setting) -> Result<ProbeRu
     let means_fit = fit.fit_means().ok_or_else(none)?;
     let mixture = mixture_fit.fit().ok_or_else(none)?;
     let equal = mixture.equal_weights();
-    let views: Vec<(&[f32], &[f32])> = codes.iter().map(|(m, s)| (&m[..], &s[..])).collect();
-    let aggregate = AggregatePosterior::new(k, &views).ok_or_else(none)?;
+    let aggregate = aggregate_fit.fit().ok_or_else(none)?;
 
     let test = &data.test;
     let mut scores: BTreeMap<Reading, Vec<Vec<f64>>> = Reading::ALL

@@ -9,7 +9,7 @@ use cb_core::blob::Preprocess;
 
 use crate::error::TrainError;
 use crate::export;
-use crate::marginal::{AggregatePosterior, ClassMixture, ClassMixtureFit};
+use crate::marginal::{AggregateFit, AggregatePosterior, ClassMixture, ClassMixtureFit};
 use crate::novelty::config::{Method, NoveltyConfig, Unit};
 use crate::novelty::data::TrainingSet;
 use crate::novelty::rnd;
@@ -101,23 +101,38 @@ fn train_compressor(
     Ok(export::to_blob(&trained.net, &trained.stats, preprocess(cfg.clip))?.to_bytes()?)
 }
 
+/// The latent size `K` of CB's compressor `model`.
+fn latent_len(model: &cb_core::Model<'_>) -> Result<usize, TrainError> {
+    model
+        .latent_len()
+        .ok_or(TrainError::Internal("CB blob without a compressor head"))
+}
+
+/// Hand `add` the label and posterior of each training image under `model`.
+fn each_training_posterior(
+    model: &cb_core::Model<'_>,
+    set: &TrainingSet,
+    mut add: impl FnMut(u8, &cb_core::Posterior<'_>) -> Result<(), TrainError>,
+) -> Result<(), TrainError> {
+    let mut scratch = vec![0.0f32; model.scratch_len()];
+    for (x, &y) in set.images.chunks_exact(28 * 28).zip(&set.labels) {
+        add(y, &model.posterior(x, &mut scratch)?)?;
+    }
+    Ok(())
+}
+
 /// The class mixture marginal of the training set's codes under `model`
 /// (CB-mix's `r(Z)`).
 fn class_mixture(
     model: &cb_core::Model<'_>,
     set: &TrainingSet,
 ) -> Result<ClassMixture, TrainError> {
-    let mut scratch = vec![0.0f32; model.scratch_len()];
-    let k = model
-        .latent_len()
-        .ok_or(TrainError::Internal("CB blob without a compressor head"))?;
-    let mut fit = ClassMixtureFit::new(k, 10);
-    for (x, &y) in set.images.chunks_exact(28 * 28).zip(&set.labels) {
-        let p = model.posterior(x, &mut scratch)?;
-        if !fit.add(usize::from(y), p.mu, p.sigma) {
-            return Err(TrainError::Internal("a training label outside 0-9"));
-        }
-    }
+    let mut fit = ClassMixtureFit::new(latent_len(model)?, 10);
+    each_training_posterior(model, set, |y, p| {
+        fit.add(usize::from(y), p.mu, p.sigma)
+            .then_some(())
+            .ok_or(TrainError::Internal("a training label outside 0-9"))
+    })?;
     fit.fit()
         .ok_or_else(|| TrainError::MissingData("no training images for CB-mix".into()))
 }
@@ -128,20 +143,13 @@ fn aggregate_posterior(
     model: &cb_core::Model<'_>,
     set: &TrainingSet,
 ) -> Result<AggregatePosterior, TrainError> {
-    let mut scratch = vec![0.0f32; model.scratch_len()];
-    let k = model
-        .latent_len()
-        .ok_or(TrainError::Internal("CB blob without a compressor head"))?;
-    let codes = set
-        .images
-        .chunks_exact(28 * 28)
-        .map(|x| {
-            let p = model.posterior(x, &mut scratch)?;
-            Ok((p.mu.to_vec(), p.sigma.to_vec()))
-        })
-        .collect::<Result<Vec<_>, TrainError>>()?;
-    let views: Vec<(&[f32], &[f32])> = codes.iter().map(|(m, s)| (&m[..], &s[..])).collect();
-    AggregatePosterior::new(k, &views)
+    let mut fit = AggregateFit::new(latent_len(model)?);
+    each_training_posterior(model, set, |_, p| {
+        fit.add(p.mu, p.sigma)
+            .then_some(())
+            .ok_or(TrainError::Internal("a posterior of another length"))
+    })?;
+    fit.fit()
         .ok_or_else(|| TrainError::MissingData("no training images for CB-agg".into()))
 }
 

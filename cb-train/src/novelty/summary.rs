@@ -72,14 +72,8 @@ impl Table1Entry {
     /// seed) of the per-seed signed SDRs, or `None` without a seed.
     pub fn seed_mean_sd(&self) -> Option<(f64, f64)> {
         let v: Vec<f64> = self.per_seed.iter().map(|s| s.signed).collect();
-        let m = mean(&v)?;
-        let n = v.len() as f64;
-        let sd = if v.len() > 1 {
-            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-        } else {
-            0.0
-        };
-        Some((m, sd))
+        let (m, sd, n) = stats::mean_sd_f64(&v);
+        (n > 0).then_some((m, sd))
     }
 }
 
