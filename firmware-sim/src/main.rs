@@ -264,17 +264,23 @@ struct FirmwareResult {
     passes: bool,
 }
 
+impl QemuArgs {
+    /// The built firmware image `name`.
+    fn elf(&self, name: &str) -> PathBuf {
+        self.elf_dir
+            .clone()
+            .unwrap_or_else(qemu::default_elf_dir)
+            .join(name)
+    }
+}
+
 fn qemu_cmd(args: &QemuArgs) -> Result<()> {
     let scenario = Scenario::firmware();
     let mut results = Vec::new();
     let mut failed = Vec::new();
     for &p in &args.precision {
         let precision = Precision::from(p);
-        let elf = args
-            .elf_dir
-            .clone()
-            .unwrap_or_else(qemu::default_elf_dir)
-            .join(qemu::elf_name(precision));
+        let elf = args.elf(qemu::elf_name(precision));
         let fw = qemu::run(&args.qemu, &elf, &args.out.join(precision.to_string()))?;
         let (policy, compressor) = shipped::blobs(precision);
         // The firmware runs cb-core's portable f32 kernels: the host is held
@@ -283,14 +289,8 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
         let cmp = qemu::compare(&host.stream, &fw.stream);
         let ok = qemu::passes(&cmp, precision);
         let sections = qemu::sections(&elf)?;
-        let v = |k: &str| -> Result<u64> {
-            fw.values
-                .get(k)
-                .copied()
-                .with_context(|| format!("the firmware did not print {k}=...:\n{}", fw.output))
-        };
-        let per_tick =
-            v("calibration_instructions")? as f64 / v("calibration_ticks")?.max(1) as f64;
+        let v = |k: &str| fw.printed.get(k);
+        let per_tick = fw.printed.instructions_per_tick()?;
         let steps = v("steps")?.max(1) as f64;
         let per_frame = |k: &str| -> Result<f64> { Ok(v(k)? as f64 * per_tick / steps) };
         let (pol, comp, step) = (
@@ -368,11 +368,7 @@ fn qemu_cmd(args: &QemuArgs) -> Result<()> {
     let mut demo = Vec::new();
     for &p in &args.precision {
         let precision = Precision::from(p);
-        let elf = args
-            .elf_dir
-            .clone()
-            .unwrap_or_else(qemu::default_elf_dir)
-            .join(compressor_bench::elf_name(precision));
+        let elf = args.elf(compressor_bench::elf_name(precision));
         let work = args.out.join(format!("demo-compressor-{precision}"));
         let r = compressor_bench::run(&args.qemu, &elf, &work, precision)?;
         let (lo, hi) = r

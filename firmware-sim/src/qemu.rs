@@ -59,10 +59,8 @@ pub fn sections(elf: &Path) -> Result<Sections> {
 pub struct FirmwareRun {
     /// The telemetry stream the firmware wrote.
     pub stream: Vec<u8>,
-    /// `key=value` measurements from its output lines.
-    pub values: BTreeMap<String, u64>,
-    /// Everything it printed.
-    pub output: String,
+    /// What it printed, and its `key=value` measurements.
+    pub printed: Printed,
 }
 
 /// What a firmware printed, and its `key=value` words with an integer value.
@@ -148,11 +146,7 @@ pub fn run(qemu: &str, elf: &Path, work: &Path) -> Result<FirmwareRun> {
     let printed = run_elf(qemu, elf, work)?;
     let stream = std::fs::read(&telemetry)
         .with_context(|| format!("the firmware wrote no {}", telemetry.display()))?;
-    Ok(FirmwareRun {
-        stream,
-        values: printed.values,
-        output: printed.output,
-    })
+    Ok(FirmwareRun { stream, printed })
 }
 
 /// How the firmware's stream compares with the host's.

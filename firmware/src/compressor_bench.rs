@@ -14,7 +14,7 @@ use cb_core::quant::QuantModel;
 use cb_onboard::Clock;
 use cortex_m_semihosting::{debug, hprintln};
 
-use crate::{CALIBRATION_INSTRUCTIONS, SysTickClock, calibrate, exit, paint_stack, stack_peak};
+use crate::{CALIBRATION_INSTRUCTIONS, SysTickClock, exit, stack_peak};
 
 /// Score each `image_len`-pixel image of `images` with the f32 compressor
 /// `blob` (its bonus's bits), with `SF` f32 of scratch, then exit QEMU.
@@ -43,15 +43,9 @@ pub fn run_int8<const SI: usize>(blob: &[u8], images: &[u8], image_len: usize) -
     finish("int8", images.len() / image_len, model.macs(), total)
 }
 
-/// Paint the stack, start and calibrate the clock, check the images.
+/// [`crate::start`], print the calibration, check the images.
 fn start(images: &[u8], image_len: usize) -> SysTickClock {
-    paint_stack();
-    let Some(peripherals) = cortex_m::Peripherals::take() else {
-        hprintln!("error: peripherals taken");
-        exit(debug::EXIT_FAILURE)
-    };
-    let mut clock = SysTickClock::start(peripherals.SYST);
-    let ticks = calibrate(&mut clock);
+    let (clock, ticks) = crate::start();
     hprintln!(
         "calibration_instructions={} calibration_ticks={}",
         CALIBRATION_INSTRUCTIONS,

@@ -150,6 +150,19 @@ fn fail(what: &str, e: AgentError) -> ! {
     exit(debug::EXIT_FAILURE)
 }
 
+/// What every firmware does first: paint the stack, start SysTick and
+/// calibrate it; the clock and the calibration loop's ticks.
+pub(crate) fn start() -> (SysTickClock, u64) {
+    paint_stack();
+    let Some(peripherals) = cortex_m::Peripherals::take() else {
+        hprintln!("error: peripherals taken");
+        exit(debug::EXIT_FAILURE)
+    };
+    let mut clock = SysTickClock::start(peripherals.SYST);
+    let ticks = calibrate(&mut clock);
+    (clock, ticks)
+}
+
 /// Run the firmware scenario ([`Scenario::firmware`]) with the given blobs,
 /// which must have precision `precision`: world and agent in a closed loop,
 /// telemetry to `telemetry.bin`, measurements printed as `key=value`, then
@@ -159,13 +172,7 @@ pub fn run<const SF: usize, const SI: usize>(
     policy: &[u8],
     compressor: &[u8],
 ) -> ! {
-    paint_stack();
-    let Some(peripherals) = cortex_m::Peripherals::take() else {
-        hprintln!("error: peripherals taken");
-        exit(debug::EXIT_FAILURE)
-    };
-    let mut clock = SysTickClock::start(peripherals.SYST);
-    let calibration_ticks = calibrate(&mut clock);
+    let (mut clock, calibration_ticks) = start();
     let scenario = Scenario::firmware();
     let mut agent = scenario
         .agent(policy, compressor, Some(precision))
