@@ -55,8 +55,11 @@ pub enum Method {
     /// posterior from the aggregate posterior of (up to 2,000) training
     /// codes, `r(Z) = (1/N) sum_i p(Z|x_i)`, the `r(Z)` that makes the
     /// paper's bound tight (its variational approximation;
-    /// [`crate::marginal::AggregatePosterior`]). Static experiment only, and
-    /// only when asked for (`--methods`).
+    /// [`crate::marginal::AggregatePosterior`]). In Treasure Hunt the
+    /// codes are the current posteriors of a uniform sample of the frames
+    /// seen so far (`bonus.aggregate_frames`), so the bonus is low where the
+    /// run's codes are dense: a count in the compressor's code space. Run
+    /// only when asked for (`--methods`), in both experiments.
     CbAgg,
     /// CB trained without the KL term; bonus = summed posterior sigma.
     CbNoKl,
@@ -107,12 +110,13 @@ impl Method {
         Method::None,
     ];
 
-    /// Every method `cb-train treasure-hunt` accepts: [`Method::TREASURE_HUNT`]
-    /// and CB-sigma (a probe, not run unless asked for).
-    pub const TREASURE_HUNT_ACCEPTED: [Method; 8] = [
+    /// Every method `cb-train treasure-hunt` accepts: [`Method::TREASURE_HUNT`],
+    /// CB-sigma and CB-agg (not run unless asked for).
+    pub const TREASURE_HUNT_ACCEPTED: [Method; 9] = [
         Method::Cb,
         Method::CbStd,
         Method::CbSigma,
+        Method::CbAgg,
         Method::CbNoKl,
         Method::Rnd,
         Method::Dynamics,
@@ -145,10 +149,14 @@ impl Method {
     ];
 
     /// Whether the method's bonus comes from a compressor trained with the
-    /// KL term on the extrinsic return (CB, CB-std, CB-sigma): the methods
-    /// whose final return the Treasure Hunt report tests against the others.
+    /// KL term on the extrinsic return (CB, CB-std, CB-sigma, CB-agg): the
+    /// methods whose final return the Treasure Hunt report tests against the
+    /// others.
     pub fn is_cb_variant(self) -> bool {
-        matches!(self, Method::Cb | Method::CbStd | Method::CbSigma)
+        matches!(
+            self,
+            Method::Cb | Method::CbStd | Method::CbSigma | Method::CbAgg
+        )
     }
 
     /// Whether the bonus is read from CB's compressor trained with the KL

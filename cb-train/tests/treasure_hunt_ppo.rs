@@ -655,6 +655,44 @@ fn a_normalised_cb_target_makes_training_blind_to_the_return_scale() {
 }
 
 #[test]
+fn cb_agg_scores_the_frames_it_has_kept_lowest_and_starts_at_cbs_bonus() {
+    let cfg = tiny();
+    let side = cfg.world.image_side();
+    let r = rollout(&cfg);
+    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
+    stats.update(&r.obs);
+    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    // one rollout of 16 copies of the first frame, one of 16 copies of the last
+    let len = side * side;
+    let copies =
+        |frames: &[f32], at: usize| -> Vec<f32> { frames[at * len..(at + 1) * len].repeat(16) };
+    let (seen, unseen) = (copies(&next_norm, 0), copies(&next_norm, 15));
+    assert_ne!(seen, unseen);
+    let (seen_b, unseen_b) = (
+        batch(&r, &norm, &seen, side),
+        batch(&r, &norm, &unseen, side),
+    );
+    let cb = cb_train::rl::exploration::build(Method::Cb, &cfg, 3).unwrap();
+    let mut agg = cb_train::rl::exploration::build(Method::CbAgg, &cfg, 3).unwrap();
+    // nothing kept yet: the marginal is the prior, CB's own bonus
+    assert_eq!(agg.score(&seen_b).unwrap(), cb.score(&seen_b).unwrap());
+    // after the copies are kept, r(Z) is that one posterior: KL 0 to it, and
+    // more for a frame whose posterior differs
+    agg.rewards(&seen_b).unwrap();
+    let (low, high) = (agg.score(&seen_b).unwrap(), agg.score(&unseen_b).unwrap());
+    assert!(low.iter().all(|v| v.abs() < 1e-5), "{low:?}");
+    assert!(high.iter().all(|&v| v > 1e-3), "{high:?}");
+    // scoring keeps nothing; a second rollout of the other frame does
+    assert_eq!(agg.score(&unseen_b).unwrap(), high);
+    agg.rewards(&unseen_b).unwrap();
+    let after = agg.score(&unseen_b).unwrap();
+    assert!(
+        after.iter().zip(&high).all(|(a, h)| a < h),
+        "{after:?} vs {high:?}"
+    );
+}
+
+#[test]
 fn a_config_that_needs_too_much_memory_is_refused_before_allocating() {
     for (text, want) in [
         ("[net]\nconvs = [65535, 65535]", "parameters"),

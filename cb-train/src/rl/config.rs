@@ -195,6 +195,10 @@ pub struct BonusConfig {
     /// method always does (the authors use the raw return; with returns of
     /// ~100 the squared error dwarfs `beta * KL`).
     pub normalise_target: bool,
+    /// Frames CB-agg keeps, a uniform sample of every frame it has scored,
+    /// whose current posteriors make its marginal `r(Z)` (each scored frame
+    /// costs this many K-dimensional KLs).
+    pub aggregate_frames: u16,
 }
 
 impl Default for BonusConfig {
@@ -213,6 +217,7 @@ impl Default for BonusConfig {
                 beta: 1.0,
             },
             normalise_target: false,
+            aggregate_frames: 256,
         }
     }
 }
@@ -377,6 +382,9 @@ impl RlConfig {
         if !positive(f64::from(b.clip)) {
             return bad("bonus clip must be positive");
         }
+        if b.aggregate_frames == 0 {
+            return bad("bonus aggregate_frames must be >= 1");
+        }
         if self.net.convs.is_empty() || self.net.dense == 0 {
             return bad("net needs at least one convolution and a dense layer");
         }
@@ -437,7 +445,11 @@ impl RlConfig {
             * ((p.rollout as u128 + 1) * side * side * 4 * 3
                 + std::mem::size_of::<treasure_hunt::World>() as u128);
         let simhash = b.simhash.bits as u128 * side * side * 4;
-        let total = nets + activations + frames + simhash;
+        // CB-agg's kept frames and its marginal's codes (f64, three numbers
+        // per dimension)
+        let aggregate =
+            u128::from(b.aggregate_frames) * (side * side * 4 + u128::from(b.latent) * 3 * 8);
+        let total = nets + activations + frames + simhash + aggregate;
         let what = [
             (nets, format!("networks of {params} parameters each")),
             (

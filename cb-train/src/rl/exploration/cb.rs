@@ -3,8 +3,10 @@
 //! error), trained with `(y - q(z))^2 + beta * KL` (the authors' loss); the
 //! bonus of `x_{t+1}` is `KL[p(Z|x_{t+1}) || N(0, I)]`. CB-std is the same
 //! with the return standardised by its running mean and std; CB-sigma
-//! trains as CB does and its bonus is the KL's variance part alone; CB-noKL
-//! is trained with beta = 0 and its bonus is the summed posterior sigma.
+//! trains as CB does and its bonus is the KL's variance part alone; CB-agg
+//! trains as CB does and its bonus is the KL to the aggregate posterior of a
+//! uniform sample of the frames seen so far (a learned `r(Z)`); CB-noKL is
+//! trained with beta = 0 and its bonus is the summed posterior sigma.
 
 use std::path::{Path, PathBuf};
 
@@ -16,8 +18,10 @@ use rand::{SeedableRng, rngs::StdRng};
 use rand_distr::{Distribution, StandardNormal};
 
 use super::interface::{Batch, Exploration, map_chunks, values, write_blob};
+use super::reservoir::FrameReservoir;
 use crate::error::TrainError;
 use crate::loss::{Target, kl_per_sample, kl_variance_part_per_sample, vib_loss};
+use crate::marginal::{AggregateFit, AggregatePosterior};
 use crate::method::Method;
 use crate::model::CbNet;
 use crate::obs_stats::ObsStats;
@@ -31,11 +35,13 @@ enum Reading {
     Kl,
     /// The KL's variance part (CB-sigma).
     VariancePart,
+    /// The KL to the aggregate posterior of the frames kept so far (CB-agg).
+    Aggregate,
     /// The summed posterior sigma (CB-noKL).
     SigmaSum,
 }
 
-/// CB, CB-std, CB-sigma or CB-noKL.
+/// CB, CB-std, CB-sigma, CB-agg or CB-noKL.
 pub struct CbBonus {
     net: CbNet,
     optim: ModuleOptimizer,
@@ -48,18 +54,21 @@ pub struct CbBonus {
     rng: StdRng,
     /// Statistics of the extrinsic returns, when the target is normalised.
     target_stats: Option<cb_core::normalise::RunningMeanStd>,
+    /// CB-agg's sample of the normalised frames `x_{t+1}` scored so far.
+    reservoir: Option<FrameReservoir>,
 }
 
 impl CbBonus {
     /// A fresh compressor on the configured trunk for `method` (CB, CB-std,
-    /// CB-sigma or CB-noKL). CB's, CB-sigma's and CB-noKL's target is
-    /// standardised too when the settings' `bonus.normalise_target` asks for
-    /// it.
+    /// CB-sigma, CB-agg or CB-noKL). CB's, CB-sigma's, CB-agg's and
+    /// CB-noKL's target is standardised too when the settings'
+    /// `bonus.normalise_target` asks for it.
     pub fn new(cfg: &RlConfig, seed: u64, method: Method) -> Result<Self, TrainError> {
         let (reading, standardise) = match method {
             Method::Cb => (Reading::Kl, cfg.bonus.normalise_target),
             Method::CbStd => (Reading::Kl, true),
             Method::CbSigma => (Reading::VariancePart, cfg.bonus.normalise_target),
+            Method::CbAgg => (Reading::Aggregate, cfg.bonus.normalise_target),
             Method::CbNoKl => (Reading::SigmaSum, cfg.bonus.normalise_target),
             other => {
                 return Err(TrainError::Config(format!(
@@ -91,8 +100,51 @@ impl CbBonus {
             clip: cfg.bonus.clip,
             rng: StdRng::seed_from_u64(seed ^ 0xCB_5EED),
             target_stats: standardise.then(cb_core::normalise::RunningMeanStd::new),
+            reservoir: (reading == Reading::Aggregate).then(|| {
+                let side = cfg.world.image_side();
+                FrameReservoir::new(
+                    side * side,
+                    usize::from(cfg.bonus.aggregate_frames),
+                    seed ^ 0xA66_5EED,
+                )
+            }),
         })
     }
+
+    /// CB-agg's marginal: the aggregate of the current posteriors of the
+    /// frames kept, or `None` while none is kept.
+    fn aggregate(&self, side: usize) -> Result<Option<AggregatePosterior>, TrainError> {
+        let Some(reservoir) = self.reservoir.as_ref().filter(|r| !r.is_empty()) else {
+            return Ok(None);
+        };
+        let net = self.net.valid();
+        let mut fit = AggregateFit::new(self.latent);
+        let frame = side * side;
+        for chunk in reservoir.frames().chunks(512 * frame) {
+            let x = Tensor::<4>::from_data(
+                TensorData::new(chunk.to_vec(), [chunk.len() / frame, 1, side, side]),
+                &Device::flex(),
+            );
+            let (mu, sigma) = posterior_rows(&net, x)?;
+            for (m, s) in mu
+                .chunks_exact(self.latent)
+                .zip(sigma.chunks_exact(self.latent))
+            {
+                if !fit.add(m, s) {
+                    return Err(TrainError::Internal("a posterior of another length"));
+                }
+            }
+        }
+        Ok(fit.fit())
+    }
+}
+
+/// The posterior means and sigmas of `x` under `net`, row after row.
+fn posterior_rows(net: &CbNet, x: Tensor<4>) -> Result<(Vec<f32>, Vec<f32>), TrainError> {
+    let (mu, pre) = net
+        .posterior(net.features(x))
+        .ok_or(TrainError::Internal("compressor without a latent head"))?;
+    Ok((values(mu)?, values(activation::softplus(pre, 1.0))?))
 }
 
 impl Exploration for CbBonus {
@@ -104,18 +156,38 @@ impl Exploration for CbBonus {
         if let Some(stats) = &mut self.target_stats {
             stats.update(batch.ext_returns);
         }
+        // CB-agg counts the rollout's own frames in its marginal, as SimHash
+        // counts a frame before it scores it.
+        if let Some(reservoir) = &mut self.reservoir {
+            reservoir.offer(batch.next_norm);
+        }
         self.score(batch)
     }
 
     fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
         let net = self.net.valid();
         let reading = self.reading;
+        // CB-agg before any frame is kept: its `r(Z)` is the prior, as CB's.
+        if let Some(r) = (reading == Reading::Aggregate)
+            .then(|| self.aggregate(batch.side))
+            .transpose()?
+            .flatten()
+        {
+            return map_chunks(batch, batch.next_norm, |x| {
+                let (mu, sigma) = posterior_rows(&net, x)?;
+                Ok(mu
+                    .chunks_exact(self.latent)
+                    .zip(sigma.chunks_exact(self.latent))
+                    .map(|(m, s)| r.kl_variational(m, s) as f32)
+                    .collect())
+            });
+        }
         map_chunks(batch, batch.next_norm, |x| {
             let (mu, pre) = net
                 .posterior(net.features(x))
                 .ok_or(TrainError::Internal("compressor without a latent head"))?;
             match reading {
-                Reading::Kl => values(kl_per_sample(mu, pre)),
+                Reading::Kl | Reading::Aggregate => values(kl_per_sample(mu, pre)),
                 Reading::VariancePart => values(kl_variance_part_per_sample(pre)),
                 Reading::SigmaSum => values(activation::softplus(pre, 1.0).sum_dim(1)),
             }

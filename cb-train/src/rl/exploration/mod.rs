@@ -5,6 +5,7 @@ mod cb;
 mod dynamics;
 mod interface;
 mod none;
+mod reservoir;
 mod rnd;
 mod simhash;
 
@@ -28,14 +29,14 @@ pub fn build(
     seed: u64,
 ) -> Result<Box<dyn Exploration>, TrainError> {
     Ok(match method {
-        Method::Cb | Method::CbStd | Method::CbSigma | Method::CbNoKl => {
+        Method::Cb | Method::CbStd | Method::CbSigma | Method::CbAgg | Method::CbNoKl => {
             Box::new(CbBonus::new(cfg, seed, method)?)
         }
         Method::Rnd => Box::new(RndBonus::new(cfg, seed)?),
         Method::Dynamics => Box::new(DynamicsBonus::new(cfg, seed)?),
         Method::SimHash => Box::new(SimHashBonus::new(cfg, seed)?),
         Method::None => Box::new(NoBonus),
-        Method::CbMix | Method::CbAgg => {
+        Method::CbMix => {
             return Err(TrainError::Config(format!(
                 "{} is a reading of the static experiment, not a Treasure Hunt bonus",
                 method.label()
