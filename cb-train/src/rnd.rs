@@ -11,7 +11,7 @@
 
 use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
-use cb_core::blob::{Architecture, Heads};
+use cb_core::blob::{Activation, Architecture, Heads, Layer};
 
 use crate::conv_gemm::ConvKernel;
 use crate::error::TrainError;
@@ -38,6 +38,31 @@ pub fn feature_architecture(trunk: &Architecture, outputs: u16) -> Architecture 
         heads: feature_heads(outputs),
         ..trunk.clone()
     }
+}
+
+/// `arch` with `count` more dense layers of `width` units (each followed by a
+/// ReLU) before its heads: OpenAI's RND predictor is the target's network
+/// with two more of 512 units, so that it can fit the target on familiar
+/// frames.
+pub fn with_extra_dense(
+    arch: &Architecture,
+    count: u8,
+    width: u16,
+) -> Result<Architecture, TrainError> {
+    let mut out = arch.clone();
+    for _ in 0..count {
+        for layer in [
+            Layer::Dense {
+                out: u32::from(width),
+            },
+            Layer::Activation(Activation::Relu),
+        ] {
+            out.layers
+                .push(layer)
+                .map_err(|_| TrainError::Architecture("too many layers for cb-core".into()))?;
+        }
+    }
+    Ok(out)
 }
 
 /// The features of a feature network: the output of its linear head.
@@ -84,10 +109,21 @@ impl RndPair {
     /// Fresh networks of `arch` (which carries the feature head, see
     /// [`feature_architecture`]), seeded by `seed`.
     pub fn new(arch: &Architecture, seed: u64) -> Result<Self, TrainError> {
+        Self::with_predictor(arch, arch, seed)
+    }
+
+    /// A fresh target of `target` and predictor of `predictor` (the same
+    /// feature head; OpenAI's RND gives the predictor more dense layers than
+    /// the target, see [`with_extra_dense`]), seeded by `seed`.
+    pub fn with_predictor(
+        target: &Architecture,
+        predictor: &Architecture,
+        seed: u64,
+    ) -> Result<Self, TrainError> {
         let device = training_device();
         Ok(Self {
-            predictor: CbNet::new_seeded(arch, None, &device, seed ^ PREDICTOR_SALT)?,
-            target: CbNet::new_seeded(arch, None, &device, seed ^ TARGET_SALT)?.valid(),
+            predictor: CbNet::new_seeded(predictor, None, &device, seed ^ PREDICTOR_SALT)?,
+            target: CbNet::new_seeded(target, None, &device, seed ^ TARGET_SALT)?.valid(),
             optim: AdamConfig::new().init(),
         })
     }

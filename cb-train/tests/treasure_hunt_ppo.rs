@@ -693,6 +693,45 @@ fn cb_agg_scores_the_frames_it_has_kept_lowest_and_starts_at_cbs_bonus() {
 }
 
 #[test]
+fn rnds_predictor_can_have_more_dense_layers_than_its_target() {
+    let mut cfg = tiny();
+    cfg.bonus.rnd_predictor_extra = 2;
+    cfg.bonus.rnd_predictor_width = 16;
+    let side = cfg.world.image_side();
+    let r = rollout(&cfg);
+    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
+    stats.update(&r.obs);
+    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    let b = batch(&r, &norm, &next_norm, side);
+    let all: Vec<usize> = (0..b.len()).collect();
+    let mut m = cb_train::rl::exploration::build(Method::Rnd, &cfg, 1).unwrap();
+    let before = m.train_step(&b, &all).unwrap();
+    let mut after = before;
+    for _ in 0..60 {
+        after = m.train_step(&b, &all).unwrap();
+    }
+    assert!(after < 0.5 * before, "loss {before} -> {after}");
+    let dir = tempfile::tempdir().unwrap();
+    let files = m.export(&stats, dir.path()).unwrap();
+    let layers = |i: usize| {
+        let bytes = std::fs::read(&files[i]).unwrap();
+        let model = cb_core::Model::from_bytes(&bytes).unwrap();
+        let arch = model.architecture();
+        (arch.layers.len(), arch.heads.value_outputs)
+    };
+    // predictor, then target: four more layers (two dense, two ReLU), one head
+    let ((p, p_head), (t, t_head)) = (layers(0), layers(1));
+    assert_eq!((p, p_head), (t + 4, t_head));
+    // the setting is checked
+    for bad in [
+        "[bonus]\nrnd_predictor_extra = 9",
+        "[bonus]\nrnd_predictor_width = 0",
+    ] {
+        assert!(RlConfig::from_toml(bad).is_err(), "{bad}");
+    }
+}
+
+#[test]
 fn a_config_that_needs_too_much_memory_is_refused_before_allocating() {
     for (text, want) in [
         ("[net]\nconvs = [65535, 65535]", "parameters"),

@@ -199,6 +199,12 @@ pub struct BonusConfig {
     /// whose current posteriors make its marginal `r(Z)` (each scored frame
     /// costs this many K-dimensional KLs).
     pub aggregate_frames: u16,
+    /// Dense layers RND's predictor has beyond the target's network (each
+    /// `rnd_predictor_width` units with a ReLU, before the feature head):
+    /// OpenAI's RND adds 2 of 512; 0 gives both networks the policy's trunk.
+    pub rnd_predictor_extra: u8,
+    /// Width of each of those layers.
+    pub rnd_predictor_width: u16,
 }
 
 impl Default for BonusConfig {
@@ -218,6 +224,8 @@ impl Default for BonusConfig {
             },
             normalise_target: false,
             aggregate_frames: 256,
+            rnd_predictor_extra: 0,
+            rnd_predictor_width: 512,
         }
     }
 }
@@ -385,6 +393,9 @@ impl RlConfig {
         if b.aggregate_frames == 0 {
             return bad("bonus aggregate_frames must be >= 1");
         }
+        if b.rnd_predictor_extra > 4 || b.rnd_predictor_width == 0 {
+            return bad("bonus rnd_predictor_extra must be at most 4 and rnd_predictor_width >= 1");
+        }
         if self.net.convs.is_empty() || self.net.dense == 0 {
             return bad("net needs at least one convolution and a dense layer");
         }
@@ -426,11 +437,23 @@ impl RlConfig {
             .and_then(|a| crate::inspect::rows(&a, false).ok())
             .unwrap_or_default();
         let (dense, features) = (u128::from(self.net.dense), u128::from(b.features));
+        // RND's extra predictor layers (the widest first takes the trunk's
+        // dense output)
+        let (extra, width) = (
+            u128::from(b.rnd_predictor_extra),
+            u128::from(b.rnd_predictor_width),
+        );
+        let predictor_extra = if extra == 0 {
+            0
+        } else {
+            dense * width + (extra - 1) * width * width + extra * width + width * features
+        };
         let params = rows.iter().map(|r| r.params as u128).sum::<u128>()
             + dense * features
             + features
             + (features + 5) * 64
-            + 64 * features;
+            + 64 * features
+            + predictor_extra;
         let acts = rows
             .iter()
             .map(|r| r.activation_bytes as u128 / 4)

@@ -11,7 +11,7 @@ use crate::error::TrainError;
 use crate::method::Method;
 use crate::obs_stats::ObsStats;
 use crate::rl::config::RlConfig;
-use crate::rnd::{RndPair, feature_heads};
+use crate::rnd::{RndPair, feature_heads, with_extra_dense};
 use crate::train::training_device;
 
 /// RND's predictor and target, with the learning rate and clip.
@@ -22,13 +22,16 @@ pub struct RndBonus {
 }
 
 impl RndBonus {
-    /// Fresh networks on the configured trunk with `bonus.features` outputs.
+    /// Fresh networks on the configured trunk with `bonus.features` outputs,
+    /// the predictor with `bonus.rnd_predictor_extra` more dense layers.
     pub fn new(cfg: &RlConfig, seed: u64) -> Result<Self, TrainError> {
+        let b = &cfg.bonus;
         let arch = cfg
             .net
-            .architecture(cfg.world.image_side(), feature_heads(cfg.bonus.features))?;
+            .architecture(cfg.world.image_side(), feature_heads(b.features))?;
+        let predictor = with_extra_dense(&arch, b.rnd_predictor_extra, b.rnd_predictor_width)?;
         Ok(Self {
-            pair: RndPair::new(&arch, seed)?.with_conv_kernel(cfg.net.conv),
+            pair: RndPair::with_predictor(&arch, &predictor, seed)?.with_conv_kernel(cfg.net.conv),
             lr: cfg.bonus.lr,
             clip: cfg.bonus.clip,
         })
