@@ -732,6 +732,39 @@ fn rnds_predictor_can_have_more_dense_layers_than_its_target() {
 }
 
 #[test]
+fn dynamics_can_train_the_encoder_of_x_t() {
+    let side = tiny().world.image_side();
+    let r = rollout(&tiny());
+    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
+    stats.update(&r.obs);
+    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    let b = batch(&r, &norm, &next_norm, side);
+    let all: Vec<usize> = (0..b.len()).collect();
+    let run = |trained: bool| {
+        let mut cfg = tiny();
+        cfg.bonus.dynamics_trained_encoder = trained;
+        let mut m = cb_train::rl::exploration::build(Method::Dynamics, &cfg, 1).unwrap();
+        let first = m.rewards(&b).unwrap();
+        let mut losses = Vec::new();
+        for _ in 0..40 {
+            m.rewards(&b).unwrap();
+            losses.push(m.train_step(&b, &all).unwrap());
+        }
+        let dir = tempfile::tempdir().unwrap();
+        (first, losses, m.export(&stats, dir.path()).unwrap().len())
+    };
+    let (random, random_losses, random_files) = run(false);
+    let (trained, trained_losses, trained_files) = run(true);
+    // another network reads x_t, so the untrained bonus already differs
+    assert_ne!(random, trained);
+    // both learn; the trained encoder exports as a second blob
+    for l in [&random_losses, &trained_losses] {
+        assert!(l[39] < 0.5 * l[0], "{l:?}");
+    }
+    assert_eq!((random_files, trained_files), (1, 2));
+}
+
+#[test]
 fn a_config_that_needs_too_much_memory_is_refused_before_allocating() {
     for (text, want) in [
         ("[net]\nconvs = [65535, 65535]", "parameters"),

@@ -205,6 +205,10 @@ pub struct BonusConfig {
     pub rnd_predictor_extra: u8,
     /// Width of each of those layers.
     pub rnd_predictor_width: u16,
+    /// Train the encoder of `x_t` that Dynamics' forward model reads (a
+    /// network of the random target's shape, trained with the model); the
+    /// default keeps both features random (Burda et al.'s random features).
+    pub dynamics_trained_encoder: bool,
 }
 
 impl Default for BonusConfig {
@@ -226,6 +230,7 @@ impl Default for BonusConfig {
             aggregate_frames: 256,
             rnd_predictor_extra: 0,
             rnd_predictor_width: 512,
+            dynamics_trained_encoder: false,
         }
     }
 }

@@ -1,7 +1,9 @@
 //! Dynamics-based curiosity (Burda et al. 2019b) in a random feature space:
 //! `phi` is a fixed, randomly initialised trunk; a forward model
 //! `g(phi(x_t), a_t)` is trained to predict `phi(x_{t+1})`, and the bonus is
-//! its mean squared error.
+//! its mean squared error. With `bonus.dynamics_trained_encoder` the
+//! features of `x_t` come from an encoder of the same shape trained with the
+//! forward model, and only the target `phi(x_{t+1})` stays random.
 
 use std::path::{Path, PathBuf};
 
@@ -35,11 +37,19 @@ impl ForwardModel {
     }
 }
 
+/// What Dynamics trains: the forward model, and the encoder of `x_t` when it
+/// is trained.
+#[derive(Module, Debug)]
+pub struct Learner {
+    encoder: Option<CbNet>,
+    model: ForwardModel,
+}
+
 /// Features, forward model, and the rollout's features cached by
 /// [`Exploration::rewards`] for the training steps that follow.
 pub struct DynamicsBonus {
     phi: CbNet,
-    model: ForwardModel,
+    learner: Learner,
     optim: ModuleOptimizer,
     lr: f64,
     clip: f32,
@@ -49,7 +59,8 @@ pub struct DynamicsBonus {
 
 impl DynamicsBonus {
     /// A random feature network of `bonus.features` outputs on the configured
-    /// trunk and a fresh forward model.
+    /// trunk and a fresh forward model (and, when `x_t`'s encoder is trained,
+    /// a fresh encoder of the same shape).
     pub fn new(cfg: &RlConfig, seed: u64) -> Result<Self, TrainError> {
         let features = usize::from(cfg.bonus.features);
         let arch = cfg
@@ -65,9 +76,17 @@ impl DynamicsBonus {
                 out: LinearConfig::new(64, features).init(&device),
             })
         })?;
+        let encoder = if cfg.bonus.dynamics_trained_encoder {
+            Some(
+                CbNet::new_seeded(&arch, None, &device, seed ^ 0xD3)?
+                    .with_conv_kernel(cfg.net.conv),
+            )
+        } else {
+            None
+        };
         Ok(Self {
             phi,
-            model,
+            learner: Learner { encoder, model },
             optim: AdamConfig::new().init(),
             lr: cfg.bonus.lr,
             clip: cfg.bonus.clip,
@@ -82,13 +101,15 @@ impl DynamicsBonus {
         let mut x = Vec::with_capacity(idx.len() * (f + ACTIONS));
         for &i in idx {
             x.extend_from_slice(&phi_obs[i * f..(i + 1) * f]);
-            let mut one_hot = [0.0f32; ACTIONS];
-            if let Some(slot) = one_hot.get_mut(actions[i]) {
-                *slot = 1.0;
-            }
-            x.extend_from_slice(&one_hot);
+            x.extend_from_slice(&one_hot(actions[i]));
         }
         x
+    }
+
+    /// The one-hot actions of transitions `idx`, `[n, ACTIONS]`.
+    fn actions(actions: &[usize], idx: &[usize], device: &Device) -> Tensor<2> {
+        let data: Vec<f32> = idx.iter().flat_map(|&i| one_hot(actions[i])).collect();
+        Tensor::from_data(TensorData::new(data, [idx.len(), ACTIONS]), device)
     }
 
     fn rows(&self, m: &[f32], idx: &[usize]) -> Vec<f32> {
@@ -123,6 +144,15 @@ impl Exploration for DynamicsBonus {
     }
 }
 
+/// Action `a` one-hot (all zeros for an index out of range).
+fn one_hot(a: usize) -> [f32; ACTIONS] {
+    let mut v = [0.0f32; ACTIONS];
+    if let Some(slot) = v.get_mut(a) {
+        *slot = 1.0;
+    }
+    v
+}
+
 /// Per transition of a rollout: the forward model's squared error, and the
 /// features of `x_t` and of `x_{t+1}` it was computed from (row-major).
 type Errors = (Vec<f32>, Vec<f32>, Vec<f32>);
@@ -131,10 +161,13 @@ impl DynamicsBonus {
     /// The forward model's squared error per transition, with the features
     /// of `x_t` and `x_{t+1}` it used.
     fn errors(&self, batch: &Batch<'_>) -> Result<Errors, TrainError> {
-        let phi_obs = map_chunks(batch, batch.obs_norm, |x| values(head(&self.phi, x)?))?;
+        let encoder = self.learner.encoder.as_ref().map(|e| e.valid());
+        let phi_obs = map_chunks(batch, batch.obs_norm, |x| {
+            values(head(encoder.as_ref().unwrap_or(&self.phi), x)?)
+        })?;
         let phi_next = map_chunks(batch, batch.next_norm, |x| values(head(&self.phi, x)?))?;
         let device = Device::flex();
-        let model = self.model.valid();
+        let model = self.learner.model.valid();
         let all: Vec<usize> = (0..batch.len()).collect();
         let (n, f) = (batch.len(), self.features);
         let x = Tensor::<2>::from_data(
@@ -152,30 +185,51 @@ impl DynamicsBonus {
         ))?;
         let device = training_device();
         let (n, f) = (idx.len(), self.features);
-        let x = Tensor::<2>::from_data(
-            TensorData::new(self.inputs(phi_obs, batch.actions, idx), [n, f + ACTIONS]),
-            &device,
-        );
+        // a trained encoder's features of x_t carry its gradient; the random
+        // ones are the rollout's cached rows
+        let x = match &self.learner.encoder {
+            Some(encoder) => Tensor::cat(
+                vec![
+                    head(encoder, batch.frames_tensor(batch.obs_norm, idx, &device))?,
+                    Self::actions(batch.actions, idx, &device),
+                ],
+                1,
+            ),
+            None => Tensor::<2>::from_data(
+                TensorData::new(self.inputs(phi_obs, batch.actions, idx), [n, f + ACTIONS]),
+                &device,
+            ),
+        };
         let goal =
             Tensor::<2>::from_data(TensorData::new(self.rows(phi_next, idx), [n, f]), &device);
-        let loss = (self.model.forward(x) - goal)
+        let loss = (self.learner.model.forward(x) - goal)
             .powi_scalar(2)
             .mean_dim(1)
             .mean();
         let value = scalar(loss.clone());
-        let grads = GradientsParams::from_grads(loss.backward(), &self.model);
-        self.model = self.optim.step(self.lr, self.model.clone(), grads);
+        let grads = GradientsParams::from_grads(loss.backward(), &self.learner);
+        self.learner = self.optim.step(self.lr, self.learner.clone(), grads);
         Ok(value)
     }
 
-    /// The feature network is a cb-core blob; the forward model is not a
-    /// cb-core architecture and is left to the checkpoint.
+    /// The feature network (and a trained encoder) are cb-core blobs; the
+    /// forward model is not a cb-core architecture and is left to the
+    /// checkpoint.
     fn export_blobs(&self, stats: &ObsStats, dir: &Path) -> Result<Vec<PathBuf>, TrainError> {
-        Ok(vec![write_blob(
+        let mut files = vec![write_blob(
             &self.phi,
             stats,
             self.clip,
             dir.join("dynamics-features.cbnb"),
-        )?])
+        )?];
+        if let Some(encoder) = &self.learner.encoder {
+            files.push(write_blob(
+                &encoder.valid(),
+                stats,
+                self.clip,
+                dir.join("dynamics-encoder.cbnb"),
+            )?);
+        }
+        Ok(files)
     }
 }
