@@ -726,6 +726,8 @@ fn rnds_predictor_can_have_more_dense_layers_than_its_target() {
     for bad in [
         "[bonus]\nrnd_predictor_extra = 9",
         "[bonus]\nrnd_predictor_width = 0",
+        "[bonus]\naggregate_frames = 0",
+        "[bonus]\naggregate_frames = 2001",
     ] {
         assert!(RlConfig::from_toml(bad).is_err(), "{bad}");
     }

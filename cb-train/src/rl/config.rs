@@ -197,7 +197,8 @@ pub struct BonusConfig {
     pub normalise_target: bool,
     /// Frames CB-agg keeps, a uniform sample of every frame it has scored,
     /// whose current posteriors make its marginal `r(Z)` (each scored frame
-    /// costs this many K-dimensional KLs).
+    /// costs this many K-dimensional KLs; at most
+    /// [`crate::marginal::AggregateFit::MAX_CODES`]).
     pub aggregate_frames: u16,
     /// Dense layers RND's predictor has beyond the target's network (each
     /// `rnd_predictor_width` units with a ReLU, before the feature head):
@@ -395,8 +396,13 @@ impl RlConfig {
         if !positive(f64::from(b.clip)) {
             return bad("bonus clip must be positive");
         }
-        if b.aggregate_frames == 0 {
-            return bad("bonus aggregate_frames must be >= 1");
+        if b.aggregate_frames == 0
+            || usize::from(b.aggregate_frames) > crate::marginal::AggregateFit::MAX_CODES
+        {
+            return Err(TrainError::Config(format!(
+                "bonus aggregate_frames must be in 1..={}",
+                crate::marginal::AggregateFit::MAX_CODES
+            )));
         }
         if b.rnd_predictor_extra > 4 || b.rnd_predictor_width == 0 {
             return bad("bonus rnd_predictor_extra must be at most 4 and rnd_predictor_width >= 1");
