@@ -75,6 +75,15 @@ fn rollout(cfg: &RlConfig) -> Rollout {
     r
 }
 
+/// Observation statistics of the rollout's frames, and its frames `x_t` and
+/// `x_{t+1}` normalised by them (clip 5).
+fn normalised(r: &Rollout, side: usize) -> (cb_train::obs_stats::ObsStats, Vec<f32>, Vec<f32>) {
+    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
+    stats.update(&r.obs);
+    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    (stats, norm, next_norm)
+}
+
 fn batch<'a>(r: &'a Rollout, norm: &'a [f32], next_norm: &'a [f32], side: usize) -> Batch<'a> {
     Batch {
         obs: &r.obs,
@@ -123,10 +132,7 @@ fn each_bonus_scores_a_tiny_rollout_and_the_learnt_ones_learn() {
     let cfg = tiny();
     let side = cfg.world.image_side();
     let r = rollout(&cfg);
-    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
-    stats.update(&r.obs);
-    let norm = stats.normalise(&r.obs, 5.0);
-    let next_norm = stats.normalise(&r.next, 5.0);
+    let (stats, norm, next_norm) = normalised(&r, side);
     let b = batch(&r, &norm, &next_norm, side);
     let all: Vec<usize> = (0..b.len()).collect();
     assert!(cb_train::rl::exploration::build(Method::CbMix, &cfg, 1).is_err());
@@ -621,9 +627,7 @@ fn a_folder_from_before_the_conv_setting_resumes_only_with_burns_convolution() {
 fn a_normalised_cb_target_makes_training_blind_to_the_return_scale() {
     let side = tiny().world.image_side();
     let r = rollout(&tiny());
-    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
-    stats.update(&r.obs);
-    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    let (_, norm, next_norm) = normalised(&r, side);
     let scaled = Rollout {
         obs: r.obs.clone(),
         next: r.next.clone(),
@@ -659,9 +663,7 @@ fn cb_agg_scores_the_frames_it_has_kept_lowest_and_starts_at_cbs_bonus() {
     let cfg = tiny();
     let side = cfg.world.image_side();
     let r = rollout(&cfg);
-    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
-    stats.update(&r.obs);
-    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    let (_, norm, next_norm) = normalised(&r, side);
     // one rollout of 16 copies of the first frame, one of 16 copies of the last
     let len = side * side;
     let copies =
@@ -699,9 +701,7 @@ fn rnds_predictor_can_have_more_dense_layers_than_its_target() {
     cfg.bonus.rnd_predictor_width = 16;
     let side = cfg.world.image_side();
     let r = rollout(&cfg);
-    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
-    stats.update(&r.obs);
-    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    let (stats, norm, next_norm) = normalised(&r, side);
     let b = batch(&r, &norm, &next_norm, side);
     let all: Vec<usize> = (0..b.len()).collect();
     let mut m = cb_train::rl::exploration::build(Method::Rnd, &cfg, 1).unwrap();
@@ -737,9 +737,7 @@ fn rnds_predictor_can_have_more_dense_layers_than_its_target() {
 fn dynamics_can_train_the_encoder_of_x_t() {
     let side = tiny().world.image_side();
     let r = rollout(&tiny());
-    let mut stats = cb_train::obs_stats::ObsStats::new(side * side);
-    stats.update(&r.obs);
-    let (norm, next_norm) = (stats.normalise(&r.obs, 5.0), stats.normalise(&r.next, 5.0));
+    let (stats, norm, next_norm) = normalised(&r, side);
     let b = batch(&r, &norm, &next_norm, side);
     let all: Vec<usize> = (0..b.len()).collect();
     let run = |trained: bool| {

@@ -17,7 +17,7 @@ use cb_core::blob::Heads;
 use rand::{SeedableRng, rngs::StdRng};
 use rand_distr::{Distribution, StandardNormal};
 
-use super::interface::{Batch, Exploration, map_chunks, values, write_blob};
+use super::interface::{Batch, Exploration, map_chunks, map_frames, values, write_blob};
 use super::reservoir::FrameReservoir;
 use crate::error::TrainError;
 use crate::loss::{Target, kl_per_sample, kl_variance_part_per_sample, vib_loss};
@@ -119,13 +119,9 @@ impl CbBonus {
         };
         let net = self.net.valid();
         let mut fit = AggregateFit::new(self.latent);
-        let frame = side * side;
-        for chunk in reservoir.frames().chunks(512 * frame) {
-            let x = Tensor::<4>::from_data(
-                TensorData::new(chunk.to_vec(), [chunk.len() / frame, 1, side, side]),
-                &Device::flex(),
-            );
-            let (mu, sigma) = posterior_rows(&net, x)?;
+        map_frames(reservoir.frames(), side, |x| {
+            let (mu, pre) = posterior(&net, x)?;
+            let (mu, sigma) = (values(mu)?, values(activation::softplus(pre, 1.0))?);
             for (m, s) in mu
                 .chunks_exact(self.latent)
                 .zip(sigma.chunks_exact(self.latent))
@@ -134,17 +130,17 @@ impl CbBonus {
                     return Err(TrainError::Internal("a posterior of another length"));
                 }
             }
-        }
+            // nothing to collect: the posteriors went into the fit
+            Ok(Vec::new())
+        })?;
         Ok(fit.fit())
     }
 }
 
-/// The posterior means and sigmas of `x` under `net`, row after row.
-fn posterior_rows(net: &CbNet, x: Tensor<4>) -> Result<(Vec<f32>, Vec<f32>), TrainError> {
-    let (mu, pre) = net
-        .posterior(net.features(x))
-        .ok_or(TrainError::Internal("compressor without a latent head"))?;
-    Ok((values(mu)?, values(activation::softplus(pre, 1.0))?))
+/// The posterior means and sigma pre-activations of `x` under `net`.
+fn posterior(net: &CbNet, x: Tensor<4>) -> Result<(Tensor<2>, Tensor<2>), TrainError> {
+    net.posterior(net.features(x))
+        .ok_or(TrainError::Internal("compressor without a latent head"))
 }
 
 impl Exploration for CbBonus {
@@ -167,29 +163,26 @@ impl Exploration for CbBonus {
     fn score(&self, batch: &Batch<'_>) -> Result<Vec<f32>, TrainError> {
         let net = self.net.valid();
         let reading = self.reading;
-        // CB-agg before any frame is kept: its `r(Z)` is the prior, as CB's.
-        if let Some(r) = (reading == Reading::Aggregate)
-            .then(|| self.aggregate(batch.side))
-            .transpose()?
-            .flatten()
-        {
-            return map_chunks(batch, batch.next_norm, |x| {
-                let (mu, sigma) = posterior_rows(&net, x)?;
-                Ok(mu
-                    .chunks_exact(self.latent)
-                    .zip(sigma.chunks_exact(self.latent))
-                    .map(|(m, s)| r.kl_variational(m, s) as f32)
-                    .collect())
-            });
-        }
+        // CB-agg's marginal; before any frame is kept its `r(Z)` is the
+        // prior, and it scores as CB does.
+        let marginal = match reading {
+            Reading::Aggregate => self.aggregate(batch.side)?,
+            _ => None,
+        };
         map_chunks(batch, batch.next_norm, |x| {
-            let (mu, pre) = net
-                .posterior(net.features(x))
-                .ok_or(TrainError::Internal("compressor without a latent head"))?;
-            match reading {
-                Reading::Kl | Reading::Aggregate => values(kl_per_sample(mu, pre)),
-                Reading::VariancePart => values(kl_variance_part_per_sample(pre)),
-                Reading::SigmaSum => values(activation::softplus(pre, 1.0).sum_dim(1)),
+            let (mu, pre) = posterior(&net, x)?;
+            match (reading, &marginal) {
+                (Reading::Aggregate, Some(r)) => {
+                    let (mu, sigma) = (values(mu)?, values(activation::softplus(pre, 1.0))?);
+                    Ok(mu
+                        .chunks_exact(self.latent)
+                        .zip(sigma.chunks_exact(self.latent))
+                        .map(|(m, s)| r.kl_variational(m, s) as f32)
+                        .collect())
+                }
+                (Reading::Kl | Reading::Aggregate, _) => values(kl_per_sample(mu, pre)),
+                (Reading::VariancePart, _) => values(kl_variance_part_per_sample(pre)),
+                (Reading::SigmaSum, _) => values(activation::softplus(pre, 1.0).sum_dim(1)),
             }
         })
     }

@@ -95,21 +95,12 @@ impl DynamicsBonus {
         })
     }
 
-    /// `[phi rows, one-hot actions]` of transitions `idx` as a flat matrix.
-    fn inputs(&self, phi_obs: &[f32], actions: &[usize], idx: &[usize]) -> Vec<f32> {
-        let f = self.features;
-        let mut x = Vec::with_capacity(idx.len() * (f + ACTIONS));
-        for &i in idx {
-            x.extend_from_slice(&phi_obs[i * f..(i + 1) * f]);
-            x.extend_from_slice(&one_hot(actions[i]));
-        }
-        x
-    }
-
-    /// The one-hot actions of transitions `idx`, `[n, ACTIONS]`.
-    fn actions(actions: &[usize], idx: &[usize], device: &Device) -> Tensor<2> {
+    /// The forward model's input for transitions `idx`: their features `phi`
+    /// (`[n, features]`) beside their one-hot actions.
+    fn model_input(phi: Tensor<2>, actions: &[usize], idx: &[usize], device: &Device) -> Tensor<2> {
         let data: Vec<f32> = idx.iter().flat_map(|&i| one_hot(actions[i])).collect();
-        Tensor::from_data(TensorData::new(data, [idx.len(), ACTIONS]), device)
+        let actions = Tensor::from_data(TensorData::new(data, [idx.len(), ACTIONS]), device);
+        Tensor::cat(vec![phi, actions], 1)
     }
 
     fn rows(&self, m: &[f32], idx: &[usize]) -> Vec<f32> {
@@ -170,10 +161,8 @@ impl DynamicsBonus {
         let model = self.learner.model.valid();
         let all: Vec<usize> = (0..batch.len()).collect();
         let (n, f) = (batch.len(), self.features);
-        let x = Tensor::<2>::from_data(
-            TensorData::new(self.inputs(&phi_obs, batch.actions, &all), [n, f + ACTIONS]),
-            &device,
-        );
+        let phi = Tensor::<2>::from_data(TensorData::new(phi_obs.clone(), [n, f]), &device);
+        let x = Self::model_input(phi, batch.actions, &all, &device);
         let goal = Tensor::<2>::from_data(TensorData::new(phi_next.clone(), [n, f]), &device);
         let err = values((model.forward(x) - goal).powi_scalar(2).mean_dim(1))?;
         Ok((err, phi_obs, phi_next))
@@ -187,19 +176,11 @@ impl DynamicsBonus {
         let (n, f) = (idx.len(), self.features);
         // a trained encoder's features of x_t carry its gradient; the random
         // ones are the rollout's cached rows
-        let x = match &self.learner.encoder {
-            Some(encoder) => Tensor::cat(
-                vec![
-                    head(encoder, batch.frames_tensor(batch.obs_norm, idx, &device))?,
-                    Self::actions(batch.actions, idx, &device),
-                ],
-                1,
-            ),
-            None => Tensor::<2>::from_data(
-                TensorData::new(self.inputs(phi_obs, batch.actions, idx), [n, f + ACTIONS]),
-                &device,
-            ),
+        let phi = match &self.learner.encoder {
+            Some(encoder) => head(encoder, batch.frames_tensor(batch.obs_norm, idx, &device))?,
+            None => Tensor::from_data(TensorData::new(self.rows(phi_obs, idx), [n, f]), &device),
         };
+        let x = Self::model_input(phi, batch.actions, idx, &device);
         let goal =
             Tensor::<2>::from_data(TensorData::new(self.rows(phi_next, idx), [n, f]), &device);
         let loss = (self.learner.model.forward(x) - goal)

@@ -98,19 +98,40 @@ pub trait Exploration: Send {
     fn export(&self, stats: &ObsStats, dir: &Path) -> Result<Vec<PathBuf>, TrainError>;
 }
 
-/// Batched inference of `f` over `rows` frames of a per-frame slice, in
-/// chunks, concatenating `f`'s per-row outputs.
+/// Batched inference of `f` over the rollout's frames in a per-frame slice
+/// (one frame per transition), in chunks, concatenating `f`'s per-row
+/// outputs.
 pub(crate) fn map_chunks(
     batch: &Batch<'_>,
     frames: &[f32],
+    f: impl FnMut(Tensor<4>) -> Result<Vec<f32>, TrainError>,
+) -> Result<Vec<f32>, TrainError> {
+    let len = batch.side * batch.side;
+    let rows = batch
+        .len()
+        .checked_mul(len)
+        .and_then(|end| frames.get(..end))
+        .ok_or(TrainError::Internal("fewer frames than transitions"))?;
+    map_frames(rows, batch.side, f)
+}
+
+/// Batched inference of `f` over every whole `side x side` frame of
+/// `frames`, 512 at a time, concatenating `f`'s per-row outputs.
+pub(crate) fn map_frames(
+    frames: &[f32],
+    side: usize,
     mut f: impl FnMut(Tensor<4>) -> Result<Vec<f32>, TrainError>,
 ) -> Result<Vec<f32>, TrainError> {
-    let device = Device::flex();
-    let n = batch.len();
+    let len = side * side;
     let mut out = Vec::new();
-    let all: Vec<usize> = (0..n).collect();
-    for idx in all.chunks(512) {
-        out.extend(f(batch.frames_tensor(frames, idx, &device))?);
+    if len == 0 {
+        return Ok(out);
+    }
+    let device = Device::flex();
+    let whole = &frames[..frames.len() / len * len];
+    for chunk in whole.chunks(512 * len) {
+        let data = TensorData::new(chunk.to_vec(), [chunk.len() / len, 1, side, side]);
+        out.extend(f(Tensor::from_data(data, &device))?);
     }
     Ok(out)
 }
