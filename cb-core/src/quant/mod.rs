@@ -222,9 +222,14 @@ impl<'a> QuantModel<'a> {
             match step {
                 QStep::Conv { shape, lin } => {
                     let out_len = conv_out_len(shape)?;
-                    let floor = fused_relu(&mut steps, out_len, lin.out_zp);
+                    // A leaky ReLU's table lives for the layer's call.
+                    let leaky = fused_leaky(&mut steps, out_len, lin.out_zp);
+                    let act = match &leaky {
+                        Some(table) => kernels::Fused::Table(table),
+                        None => kernels::Fused::Floor(fused_relu(&mut steps, out_len, lin.out_zp)),
+                    };
                     let out = first_mut(next, out_len)?;
-                    kernels::conv2d_at(level, shape, lin, first(cur, len)?, r.col, out, floor)?;
+                    kernels::conv2d_at(level, shape, lin, first(cur, len)?, r.col, out, act)?;
                     core::mem::swap(&mut cur, &mut next);
                     len = out_len;
                 }
@@ -328,5 +333,32 @@ fn fused_relu<'p, 'a: 'p>(
             (*zp).clamp(-128, 127) as i8
         }
         _ => i8::MIN,
+    }
+}
+
+/// The table of a leaky ReLU that directly follows a convolution of `len`
+/// outputs (more than a table's 256 entries, where a table is cheaper than
+/// rescaling each value) on its output zero point `out_zp`, taken off
+/// `steps` to run inside the convolution's output stage
+/// ([`kernels::Fused::Table`]); `None` otherwise. Bit for bit the separate
+/// leaky ReLU's outputs.
+fn fused_leaky<'p, 'a: 'p>(
+    steps: &mut core::iter::Peekable<core::slice::Iter<'p, QStep<'a>>>,
+    len: usize,
+    out_zp: i32,
+) -> Option<kernels::LeakyTable> {
+    match steps.peek() {
+        Some(QStep::Leaky {
+            len: n,
+            in_zp,
+            out_zp: to,
+            identity,
+            alpha,
+        }) if *n == len && *in_zp == out_zp && len > kernels::LeakyTable::ENTRIES => {
+            let table = kernels::LeakyTable::new(*in_zp, *to, *identity, *alpha);
+            steps.next();
+            Some(table)
+        }
+        _ => None,
     }
 }

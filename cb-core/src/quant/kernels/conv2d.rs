@@ -9,6 +9,7 @@
 //! Cortex-M4 firmware runs; `conv2d_dsp.rs`). All give the same int32 accumulators and the
 //! same int8 outputs.
 
+use super::activation::Fused;
 use super::requant::requant;
 
 #[cfg(target_arch = "x86_64")]
@@ -99,10 +100,10 @@ pub(crate) fn conv2d(
 }
 
 /// [`conv2d`] with the multiply-accumulate loops of `level` (a level this
-/// machine does not support runs the scalar kernel), then every output
-/// below `floor` raised to it: a ReLU that follows the layer, fused (its
-/// zero point; `i8::MIN` for none). Bit for bit [`conv2d`]'s outputs, then
-/// [`relu`](super::relu)'s.
+/// machine does not support runs the scalar kernel), then the activation
+/// `act` on every output: a ReLU or a leaky ReLU that follows the layer,
+/// fused (`Fused::Floor(i8::MIN)` for none). Bit for bit [`conv2d`]'s outputs, then
+/// the activation's.
 pub(crate) fn conv2d_at(
     level: Level,
     s: &Conv2dShape,
@@ -110,15 +111,15 @@ pub(crate) fn conv2d_at(
     input: &[i8],
     col: &mut [i8],
     out: &mut [i8],
-    floor: i8,
+    act: Fused<'_>,
 ) -> Result<()> {
-    // The DSP path raises its outputs as it writes them.
+    // The DSP path applies the activation as it writes its outputs.
     #[cfg(all(target_arch = "arm", feature = "dsp"))]
-    if super::conv2d_dsp::conv2d_dsp(s, lin, input, col, out, floor)? {
+    if super::conv2d_dsp::conv2d_dsp(s, lin, input, col, out, act)? {
         return Ok(());
     }
     unfused(level, s, lin, input, col, out)?;
-    if floor > i8::MIN {
+    if !matches!(act, Fused::Floor(i8::MIN)) {
         let n = s
             .positions()
             .and_then(|p| p.checked_mul(s.out_c))
@@ -126,12 +127,12 @@ pub(crate) fn conv2d_at(
         let out = out.get_mut(..n).ok_or(Error::KernelLength {
             what: "int8 conv2d output",
         })?;
-        super::relu(out, i32::from(floor));
+        act.apply(out);
     }
     Ok(())
 }
 
-/// [`conv2d_at`]'s convolution, without the floor.
+/// [`conv2d_at`]'s convolution, without the activation.
 fn unfused(
     level: Level,
     s: &Conv2dShape,
@@ -306,7 +307,7 @@ mod tests {
         out: &mut [i8],
     ) -> Result<()> {
         testing::at_every_level(out, |level, out| {
-            conv2d_at(level, s, lin, x, col, out, i8::MIN)
+            conv2d_at(level, s, lin, x, col, out, Fused::Floor(i8::MIN))
         })
     }
 

@@ -24,6 +24,7 @@
 //! - [`Source::Gather`], otherwise: the patch is gathered as bytes
 //!   ([`gather`]) and expanded per position.
 
+use super::activation::Fused;
 use super::arm;
 use super::patch::{Checked, OUTPUT, PATCH, checked, gather};
 use super::requant::Prepared;
@@ -146,8 +147,8 @@ impl Source<'_> {
     }
 }
 
-/// The convolution on SXTB16 / SMLAD (see the module doc), every output
-/// below `floor` raised to it (a fused ReLU), or `Ok(false)` without
+/// The convolution on SXTB16 / SMLAD (see the module doc), the fused
+/// activation `act` applied to every output as it is written, or `Ok(false)` without
 /// writing anything for a layer it does not take (a patch longer than
 /// [`PATCH_TAPS`], a zero point outside int8, or too many weights to pad),
 /// which the caller runs on the other kernels.
@@ -157,7 +158,7 @@ pub(super) fn conv2d_dsp(
     input: &[i8],
     col: &mut [i8],
     out: &mut [i8],
-    floor: i8,
+    act: Fused<'_>,
 ) -> Result<bool> {
     let Checked {
         ow,
@@ -287,7 +288,7 @@ pub(super) fn conv2d_dsp(
                     b,
                     acc.get(..m).ok_or(BIAS)?,
                     dst.get_mut(p0..).ok_or(OUTPUT)?,
-                    floor,
+                    act,
                 );
             }
             p0 += m;
@@ -352,7 +353,8 @@ const BIAS: Error = Error::KernelLength {
 mod tests {
     extern crate std;
     use super::*;
-    use crate::quant::kernels::activation::relu;
+    use crate::quant::fixed::quantize_multiplier;
+    use crate::quant::kernels::activation::{LeakyTable, relu};
     use crate::quant::kernels::conv2d::conv2d;
     use crate::quant::kernels::testing::{Fixture, Int8s};
     use std::vec;
@@ -370,8 +372,8 @@ mod tests {
     }
 
     /// `conv2d_dsp` on random tensors: whether it took the layer, and if so
-    /// that its outputs are the scalar kernel's, and then ReLU's with a
-    /// floor.
+    /// that its outputs are the scalar kernel's, then ReLU's with a floor,
+    /// then a leaky ReLU's through its table.
     fn against_scalar(s: Conv2dShape, in_zp: i32, out_zp: i32, seed: u32) -> bool {
         let mut g = Int8s::new(seed);
         let k = s.patch_len().unwrap();
@@ -385,15 +387,25 @@ mod tests {
         let mut want = vec![0i8; n];
         conv2d(&s, &f.lin(), &x, &mut col, &mut want).unwrap();
         let mut got = vec![0x55i8; n];
-        if !conv2d_dsp(&s, &f.lin(), &x, &mut col, &mut got, i8::MIN).unwrap() {
+        if !conv2d_dsp(&s, &f.lin(), &x, &mut col, &mut got, Fused::Floor(i8::MIN)).unwrap() {
             assert!(got.iter().all(|&v| v == 0x55), "{s:?}: declined but wrote");
             return false;
         }
         assert_eq!(got, want, "{s:?}");
+        let identity = quantize_multiplier(0.9).unwrap();
+        let alpha = quantize_multiplier(0.9 * 0.2).unwrap();
+        let table = LeakyTable::new(out_zp, -out_zp / 3, identity, alpha);
+        let mut leaky = want.clone();
+        table.apply(&mut leaky);
+        let mut got = vec![0x55i8; n];
+        let act = Fused::Table(&table);
+        assert!(conv2d_dsp(&s, &f.lin(), &x, &mut col, &mut got, act).unwrap());
+        assert_eq!(got, leaky, "{s:?}, leaky table");
         let floor = out_zp.clamp(-128, 127) as i8;
         relu(&mut want, i32::from(floor));
         let mut got = vec![0x55i8; n];
-        assert!(conv2d_dsp(&s, &f.lin(), &x, &mut col, &mut got, floor).unwrap());
+        let act = Fused::Floor(floor);
+        assert!(conv2d_dsp(&s, &f.lin(), &x, &mut col, &mut got, act).unwrap());
         assert_eq!(got, want, "{s:?}, floor {floor}");
         true
     }

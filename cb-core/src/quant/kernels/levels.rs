@@ -12,7 +12,7 @@
 
 extern crate std;
 
-use super::activation::relu;
+use super::activation::{Fused, LeakyTable, relu};
 use super::conv2d::{conv2d, conv2d_at};
 use super::dense::{dense, dense_at};
 use crate::blob::Requant;
@@ -155,9 +155,17 @@ fn fused_floor(zp: i32) -> i8 {
     zp.clamp(-128, 127) as i8
 }
 
-/// Every level against the scalar kernel on one conv layer, without a
-/// floor and with a fused ReLU's (against the scalar kernel, then
-/// [`relu`]).
+/// A leaky ReLU's table on a layer's output zero point (slope 0.2, the
+/// novelty demo's), as the plan builds it for a fused leaky ReLU.
+fn fused_table(l: &Layer) -> LeakyTable {
+    let identity = quantize_multiplier(0.8).unwrap();
+    let alpha = quantize_multiplier(0.8 * 0.2).unwrap();
+    LeakyTable::new(l.out_zp, (l.out_zp / 2).clamp(-128, 127), identity, alpha)
+}
+
+/// Every level against the scalar kernel on one conv layer, without an
+/// activation, with a fused ReLU's floor and with a fused leaky ReLU's
+/// table (against the scalar kernel, then [`relu`] or the table).
 fn check_conv(s: &Conv2dShape, l: &Layer, x: &[i8], what: &str) {
     let n = s.out_c * s.positions().unwrap();
     let mut col = vec![0i8; s.patch_len().unwrap()];
@@ -166,13 +174,19 @@ fn check_conv(s: &Conv2dShape, l: &Layer, x: &[i8], what: &str) {
     let floor = fused_floor(l.out_zp);
     let mut raised = want.clone();
     relu(&mut raised, i32::from(floor));
+    let table = fused_table(l);
+    let mut leaky = want.clone();
+    table.apply(&mut leaky);
     for level in crate::simd::supported() {
-        let mut got = vec![0x55i8; n];
-        conv2d_at(level, s, &l.lin(), x, &mut col, &mut got, i8::MIN).unwrap();
-        assert_eq!(got, want, "{} {what}: {s:?}", level.name());
-        let mut got = vec![0x55i8; n];
-        conv2d_at(level, s, &l.lin(), x, &mut col, &mut got, floor).unwrap();
-        assert_eq!(got, raised, "{} {what}, floor {floor}: {s:?}", level.name());
+        for (act, want, name) in [
+            (Fused::Floor(i8::MIN), &want, "none"),
+            (Fused::Floor(floor), &raised, "floor"),
+            (Fused::Table(&table), &leaky, "leaky table"),
+        ] {
+            let mut got = vec![0x55i8; n];
+            conv2d_at(level, s, &l.lin(), x, &mut col, &mut got, act).unwrap();
+            assert_eq!(&got, want, "{} {what}, {name}: {s:?}", level.name());
+        }
     }
 }
 

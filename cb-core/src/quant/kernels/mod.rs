@@ -44,6 +44,6 @@ mod x86_requant;
 #[cfg(target_arch = "x86_64")]
 mod x86_vnni;
 
-pub(crate) use activation::{leaky_relu_layer, relu};
+pub(crate) use activation::{Fused, LeakyTable, leaky_relu_layer, relu};
 pub(crate) use conv2d::conv2d_at;
 pub(crate) use dense::dense_at;

@@ -1,6 +1,8 @@
 //! The output stage of every int8 conv and dense kernel: one int32
 //! accumulator to one int8 output with its channel's multiplier and shift.
 
+#[cfg(all(target_arch = "arm", feature = "dsp"))]
+use super::activation::Fused;
 use crate::blob::Requant;
 use crate::error::{Error, Result};
 use crate::quant::fixed::multiply_by_quantized_multiplier;
@@ -122,24 +124,24 @@ impl Prepared {
         })
     }
 
-    /// `out[i] = max(self.apply(bias + sums[i]), floor)` over the shorter of
-    /// the two (`floor` is a fused ReLU's zero point, `i8::MIN` for none),
-    /// with the stage's constants held in registers for the whole loop (out
-    /// of line for that: inlined into the kernel, five of them were reloaded
-    /// from the stack per output).
+    /// `out[i] = act(self.apply(bias + sums[i]))` over the shorter of the
+    /// two (`act` a fused ReLU's floor or a leaky ReLU's table,
+    /// `Fused::Floor(i8::MIN)` for none), with the stage's constants held in
+    /// registers for the whole loop (out of line for that: inlined into the
+    /// kernel, five of them were reloaded from the stack per output).
     #[cfg(all(target_arch = "arm", feature = "dsp"))]
     #[inline(never)]
-    pub(super) fn apply_all(&self, bias: i32, sums: &[i32], out: &mut [i8], floor: i8) {
+    pub(super) fn apply_all(&self, bias: i32, sums: &[i32], out: &mut [i8], act: Fused<'_>) {
         let st = *self;
         if st.general.is_none() && st.right > 0 {
-            st.short_dsp(bias, sums, out, floor);
+            st.short_dsp(bias, sums, out, act);
         } else if st.general.is_none() {
             for (o, &a) in out.iter_mut().zip(sums) {
-                *o = to_int8(st.short(bias.wrapping_add(a)), st.out_zp).max(floor);
+                *o = act.one(to_int8(st.short(bias.wrapping_add(a)), st.out_zp));
             }
         } else {
             for (o, &a) in out.iter_mut().zip(sums) {
-                *o = st.apply(bias.wrapping_add(a)).max(floor);
+                *o = act.one(st.apply(bias.wrapping_add(a)));
             }
         }
     }
@@ -148,23 +150,28 @@ impl Prepared {
     /// 1`, so `negative` is -1 and `(x >> 31) & negative` is `x >> 31`) as
     /// one loop of inline assembly: `SMMULR`, the rounding as two adds and
     /// an arithmetic shift, `QADD` of the zero point (the saturating add),
-    /// `SSAT` (the int8 clamp), and the floor's compare only where there is
-    /// a floor: 12 instructions per output, 15 with a floor, where the
-    /// compiler's loop took 19 (it kept the rounding as a conditional add
-    /// and re-extended the floor and the clamped value every pass).
+    /// `SSAT` (the int8 clamp), and then the activation: nothing, the
+    /// floor's compare, or one `LDRSB` from the leaky ReLU's table indexed
+    /// by the clamped value. 12 instructions per output, 13 with a table and
+    /// 15 with a floor, where the compiler's loop took 19 (it kept the
+    /// rounding as a conditional add and re-extended the floor and the
+    /// clamped value every pass).
     #[cfg(all(target_arch = "arm", feature = "dsp"))]
-    fn short_dsp(&self, bias: i32, sums: &[i32], out: &mut [i8], floor: i8) {
+    fn short_dsp(&self, bias: i32, sums: &[i32], out: &mut [i8], act: Fused<'_>) {
         let n = sums.len().min(out.len());
         if n == 0 || self.right == 0 || self.general.is_some() {
             return;
         }
-        // One loop, with the floor's three instructions or without them.
+        // One loop, with the activation's instructions or without them.
         macro_rules! stage {
-            ($($floor:literal,)* ; $($f:ident = $fv:expr)?) => {
+            ($($act:literal,)* ; $($f:ident = $fv:expr)?) => {
                 // SAFETY: each of the `n >= 1` passes reads one word of
                 // `sums` and writes one byte of `out`, both at most `n` long;
-                // only registers are written besides; `subs` and `cmp`
-                // clobber the flags (QADD's Q flag is not read).
+                // with a table it reads the byte at `centre + t` for the
+                // clamped `t` in [-128, 127], inside the table's 256 bytes
+                // (`LeakyTable::centre`); only registers are written besides;
+                // `subs` and `cmp` clobber the flags (QADD's Q flag is not
+                // read).
                 unsafe {
                     core::arch::asm!(
                         "2:",
@@ -177,7 +184,7 @@ impl Prepared {
                         "asr {t}, {t}, {r}",
                         "qadd {t}, {t}, {z}",
                         "ssat {t}, #8, {t}",
-                        $($floor,)*
+                        $($act,)*
                         "strb {t}, [{o}], #1",
                         "subs {n}, {n}, #1",
                         "bne 2b",
@@ -197,10 +204,12 @@ impl Prepared {
                 }
             };
         }
-        if floor == i8::MIN {
-            stage!(;);
-        } else {
-            stage!("cmp {t}, {f}", "it lt", "movlt {t}, {f}", ; f = i32::from(floor));
+        match act {
+            Fused::Floor(i8::MIN) => stage!(;),
+            Fused::Floor(floor) => {
+                stage!("cmp {t}, {f}", "it lt", "movlt {t}, {f}", ; f = i32::from(floor))
+            }
+            Fused::Table(table) => stage!("ldrsb {t}, [{f}, {t}]", ; f = table.centre()),
         }
     }
 
@@ -354,11 +363,14 @@ mod tests {
     }
 
     /// `apply_all` (the assembly loop for right shifts, the Rust one
-    /// otherwise) is `apply` per output, then the floor.
+    /// otherwise) is `apply` per output, then the floor or the leaky
+    /// ReLU's table.
     #[cfg(all(target_arch = "arm", feature = "dsp"))]
     #[test]
-    fn apply_all_is_apply_per_output_then_the_floor() {
+    fn apply_all_is_apply_per_output_then_the_activation() {
         extern crate std;
+        use crate::quant::fixed::quantize_multiplier;
+        use crate::quant::kernels::activation::LeakyTable;
         let scales = [0.999, 0.5, 0.3, 1e-2, 3.7e-3, 1e-4, 6e-7, 1e-9, 4.2, 0.0];
         let bias = [0, 12_345, -777, 1 << 20, -(1 << 20), 5, -5, 0, 99, -99];
         let mut g = crate::quant::kernels::testing::Int8s::new(11);
@@ -366,6 +378,9 @@ mod tests {
         for out_zp in [-128, -3, 100] {
             let f = Fixture::new(&[], &bias, &scales, 0, out_zp);
             let lin = f.lin();
+            let identity = quantize_multiplier(0.7).unwrap();
+            let alpha = quantize_multiplier(0.7 * 0.2).unwrap();
+            let table = LeakyTable::new(out_zp, 7, identity, alpha);
             for (c, &b) in bias.iter().enumerate() {
                 let bound = (1u64 << 30) - 1 - u64::from(b.unsigned_abs());
                 let p = Prepared::new(&lin, c, Some(bound)).unwrap();
@@ -374,12 +389,17 @@ mod tests {
                     .copied()
                     .filter(|a| u64::from(a.unsigned_abs()) <= bound)
                     .collect();
-                for floor in [i8::MIN, -3, 0, 50, 127] {
+                let floors = [i8::MIN, -3, 0, 50, 127].map(Fused::Floor);
+                for act in floors.into_iter().chain([Fused::Table(&table)]) {
                     let mut got = std::vec![0x55i8; sums.len()];
-                    p.apply_all(b, &sums, &mut got, floor);
+                    p.apply_all(b, &sums, &mut got, act);
                     for (i, (&a, &o)) in sums.iter().zip(&got).enumerate() {
-                        let want = p.apply(b.wrapping_add(a)).max(floor);
-                        assert_eq!(o, want, "zp {out_zp} c {c} floor {floor} #{i} acc {a}");
+                        let q = p.apply(b.wrapping_add(a));
+                        let want = match act {
+                            Fused::Floor(f) => q.max(f),
+                            Fused::Table(t) => t.get(q),
+                        };
+                        assert_eq!(o, want, "zp {out_zp} c {c} {act:?} #{i} acc {a}");
                     }
                 }
             }
