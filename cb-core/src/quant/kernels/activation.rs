@@ -131,8 +131,9 @@ impl ShortRescale {
         })
     }
 
-    /// `out[i]` = the int8 output of input `first + i` (consecutive inputs,
-    /// all of one sign, `|first + i| <= 255`), plus `out_zp`, clamped.
+    /// `out[i]` = the rescale of `d = first + i` (an input less the input
+    /// zero point: consecutive, all of one sign, `|d| <= 255`), plus
+    /// `out_zp`, clamped to int8.
     fn fill(&self, out: &mut [i8], first: i32, out_zp: i32) {
         // 2a for each input, stepped (|2a| < 2^31: no overflow while used).
         let step = 2i32 << self.left;
@@ -158,10 +159,11 @@ impl ShortRescale {
 }
 
 /// The activation a layer's output stage applies to each int8 output as it
-/// writes it: the forward pass fuses a ReLU or a leaky ReLU that directly
-/// follows a layer, on the layer's output quantisation, into the layer, so
-/// its outputs are not read and written a second time. The outputs are the
-/// separate activation's, bit for bit.
+/// writes it: the forward pass fuses a ReLU that directly follows a
+/// convolution or a dense layer on its output quantisation, and a leaky
+/// ReLU that directly follows a convolution of more than 256 outputs, into
+/// the layer, so its outputs are not read and written a second time. The
+/// outputs are the separate activation's, bit for bit.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Fused<'t> {
     /// Outputs below the floor are raised to it (a ReLU on the output's
@@ -255,7 +257,7 @@ mod tests {
     #[test]
     fn the_table_is_the_per_value_leaky_relu_for_every_rescale() {
         // Every shift TFLM allows (the short form up to 22, the general one
-        // above), multipliers at both ends of their range, zero, and
+        // above) on each side of the input zero point, multipliers at both ends of their range, zero, and
         // between, every input at zero points across int8 (the split of
         // the table moves with the input's), outputs that saturate.
         let multipliers = [0, 1 << 30, (1 << 30) + 1, 1_518_500_250, i32::MAX];
@@ -266,10 +268,12 @@ mod tests {
                     multiplier: m,
                     shift,
                 };
+                // Alpha's shift runs over all 62 in another order, so each
+                // form (short, general) meets the other on the other side.
                 let other = multipliers[(i + 2) % multipliers.len()];
                 let alpha = Requant {
                     multiplier: other,
-                    shift: (shift - 3).max(-31),
+                    shift: (shift + 31) * 25 % 62 - 31,
                 };
                 for in_zp in [-128, -1, 0, 1, 37, 127] {
                     for out_zp in [-128, 0, 5, 127] {
