@@ -22,12 +22,12 @@ fn unfusable(arch: &Architecture) -> Architecture {
                 .push(Layer::Activation(Activation::Identity))
                 .unwrap();
         }
-        layers.push(layer.clone()).unwrap();
+        layers.push(*layer).unwrap();
     }
     Architecture {
         input: arch.input,
         layers,
-        heads: arch.heads.clone(),
+        heads: arch.heads,
     }
 }
 
