@@ -61,6 +61,9 @@ impl LeakyTable {
     pub(crate) const ENTRIES: usize = 256;
 
     /// The table of [`leaky_relu`] with these zero points and rescales.
+    /// The int8 plan has checked that the zero points are int8 and the
+    /// shifts in `-31..=30`; outside those ranges the entries are
+    /// unspecified, but nothing panics or overflows.
     pub(crate) fn new(in_zp: i32, out_zp: i32, identity: Requant, alpha: Requant) -> Self {
         let mut t: [i8; Self::ENTRIES] = core::array::from_fn(|i| (i as i32 - 128) as i8);
         // The inputs below the input zero point take `alpha`, the others
