@@ -63,7 +63,7 @@ impl LeakyTable {
     /// The table of [`leaky_relu`] with these zero points and rescales.
     /// The int8 plan has checked that the zero points are int8 and the
     /// shifts in `-31..=30`; outside those ranges the entries are
-    /// unspecified, but nothing panics or overflows.
+    /// unspecified (the shifted inputs may wrap), but nothing panics.
     pub(crate) fn new(in_zp: i32, out_zp: i32, identity: Requant, alpha: Requant) -> Self {
         let mut t: [i8; Self::ENTRIES] = core::array::from_fn(|i| (i as i32 - 128) as i8);
         // The inputs below the input zero point take `alpha`, the others
