@@ -1,6 +1,6 @@
-//! The int8 forward pass fuses a leaky ReLU that directly follows a
-//! convolution of more than 256 outputs into the convolution's output stage
-//! (a table lookup per output). Here each model runs against the same
+//! The int8 forward pass fuses a leaky ReLU of more than 256 values that
+//! directly follows a convolution or a dense layer into the layer's output
+//! stage (a table lookup per output). Here each model runs against the same
 //! network with an Identity layer between every layer and the activation
 //! after it, which keeps every quantisation and lets nothing fuse: the head
 //! outputs must be the same, bit for bit, at every kernel level.
@@ -12,6 +12,17 @@ use cb_core::blob::{Activation, Architecture, Layer};
 use cb_core::quant::QuantModel;
 use cb_core::simd;
 use rand::{Rng, SeedableRng, rngs::StdRng};
+
+/// The tiny compressor with its dense layer widened to `out` outputs.
+fn wide_dense(out: u32) -> Architecture {
+    let mut arch = tiny_compressor();
+    for layer in arch.layers.iter_mut() {
+        if let Layer::Dense { out: o } = layer {
+            *o = out;
+        }
+    }
+    arch
+}
 
 /// `arch` with an Identity before every activation layer.
 fn unfusable(arch: &Architecture) -> Architecture {
@@ -35,8 +46,13 @@ fn unfusable(arch: &Architecture) -> Architecture {
 fn a_fused_leaky_relu_gives_the_separate_ones_outputs() {
     let mut rng = StdRng::seed_from_u64(5);
     // The small compressor's three convolutions (6,400, 1,152 and 512
-    // outputs) fuse; the tiny one's (36 outputs) does not.
-    for (seed, arch) in [(1u64, small_compressor()), (2, tiny_compressor())] {
+    // outputs) fuse; the tiny one's convolution (36 outputs) and dense layer
+    // (8) do not; its dense layer widened to 300 outputs does.
+    for (seed, arch) in [
+        (1u64, small_compressor()),
+        (2, tiny_compressor()),
+        (3, wide_dense(300)),
+    ] {
         let fused = random_blob(arch.clone(), seed).unwrap();
         let mut tensors = fused.tensors.iter();
         let separate = OwnedBlob::build(unfusable(&arch), fused.preprocess, |_| {

@@ -222,14 +222,10 @@ impl<'a> QuantModel<'a> {
             match step {
                 QStep::Conv { shape, lin } => {
                     let out_len = conv_out_len(shape)?;
-                    // A leaky ReLU's table lives for the layer's call.
-                    let leaky = fused_leaky(&mut steps, out_len, lin.out_zp);
-                    let act = match &leaky {
-                        Some(table) => kernels::Fused::Table(table),
-                        None => kernels::Fused::Floor(fused_relu(&mut steps, out_len, lin.out_zp)),
-                    };
+                    let fusion = fuse(&mut steps, out_len, lin.out_zp);
                     let out = first_mut(next, out_len)?;
-                    kernels::conv2d_at(level, shape, lin, first(cur, len)?, r.col, out, act)?;
+                    let x = first(cur, len)?;
+                    kernels::conv2d_at(level, shape, lin, x, r.col, out, fusion.act())?;
                     core::mem::swap(&mut cur, &mut next);
                     len = out_len;
                 }
@@ -238,9 +234,10 @@ impl<'a> QuantModel<'a> {
                     outputs,
                     lin,
                 } => {
-                    let floor = fused_relu(&mut steps, *outputs, lin.out_zp);
+                    let fusion = fuse(&mut steps, *outputs, lin.out_zp);
                     let out = first_mut(next, *outputs)?;
-                    kernels::dense_at(level, lin, first(cur, *inputs)?, *outputs, out, floor)?;
+                    let x = first(cur, *inputs)?;
+                    kernels::dense_at(level, lin, x, *outputs, out, fusion.act())?;
                     core::mem::swap(&mut cur, &mut next);
                     len = *outputs;
                 }
@@ -265,7 +262,14 @@ impl<'a> QuantModel<'a> {
         let head = |h: Option<QHead<'_>>, buf: &'s mut [i8]| -> Result<Option<QTensor<'s>>> {
             match h {
                 Some(h) => {
-                    kernels::dense_at(level, &h.lin, features, h.outputs, buf, i8::MIN)?;
+                    kernels::dense_at(
+                        level,
+                        &h.lin,
+                        features,
+                        h.outputs,
+                        buf,
+                        kernels::Fused::Floor(i8::MIN),
+                    )?;
                     Ok(Some(QTensor {
                         q: buf,
                         params: h.out,
@@ -318,36 +322,45 @@ impl<'a> QuantModel<'a> {
     }
 }
 
-/// The floor of a ReLU that directly follows a layer of `len` outputs with
-/// output zero point `out_zp` (on the same scale, so `max(q, zp)`), taken
-/// off `steps` to run inside the layer's output stage; `i8::MIN` (no floor)
-/// otherwise. Bit for bit the separate ReLU's outputs.
-fn fused_relu<'p, 'a: 'p>(
-    steps: &mut core::iter::Peekable<core::slice::Iter<'p, QStep<'a>>>,
-    len: usize,
-    out_zp: i32,
-) -> i8 {
-    match steps.peek() {
-        Some(QStep::Relu { len: n, zp }) if *n == len && *zp == out_zp => {
-            steps.next();
-            (*zp).clamp(-128, 127) as i8
+/// The activation that directly follows a layer, taken off the steps to
+/// run inside the layer's output stage: owned, so that a leaky ReLU's table
+/// lives for the layer's call.
+// The table is the large variant on purpose: cb-core allocates nothing, and
+// the table lives on the stack for one layer's call.
+#[allow(clippy::large_enum_variant)]
+enum Fusion {
+    /// A ReLU's floor (`i8::MIN`: nothing fused).
+    Floor(i8),
+    /// A leaky ReLU's table.
+    Table(kernels::LeakyTable),
+}
+
+impl Fusion {
+    /// What the layer's kernel applies.
+    fn act(&self) -> kernels::Fused<'_> {
+        match self {
+            Fusion::Floor(floor) => kernels::Fused::Floor(*floor),
+            Fusion::Table(table) => kernels::Fused::Table(table),
         }
-        _ => i8::MIN,
     }
 }
 
-/// The table of a leaky ReLU that directly follows a convolution of `len`
-/// outputs (more than a table's 256 entries, where a table is cheaper than
-/// rescaling each value) on its output zero point `out_zp`, taken off
-/// `steps` to run inside the convolution's output stage
-/// ([`kernels::Fused::Table`]); `None` otherwise. Bit for bit the separate
-/// leaky ReLU's outputs.
-fn fused_leaky<'p, 'a: 'p>(
+/// The activation that directly follows a layer of `len` outputs with
+/// output zero point `out_zp`, taken off `steps` when the layer can run it:
+/// a ReLU on that zero point (on the same scale, so `max(q, zp)`), or a
+/// leaky ReLU on it over more than a table's 256 entries (where a table is
+/// cheaper than rescaling each value); [`Fusion::Floor`]`(i8::MIN)`, and
+/// the step left for its own turn, otherwise. Bit for bit the separate
+/// activation's outputs.
+fn fuse<'p, 'a: 'p>(
     steps: &mut core::iter::Peekable<core::slice::Iter<'p, QStep<'a>>>,
     len: usize,
     out_zp: i32,
-) -> Option<kernels::LeakyTable> {
-    match steps.peek() {
+) -> Fusion {
+    let fusion = match steps.peek() {
+        Some(QStep::Relu { len: n, zp }) if *n == len && *zp == out_zp => {
+            Fusion::Floor((*zp).clamp(-128, 127) as i8)
+        }
         Some(QStep::Leaky {
             len: n,
             in_zp,
@@ -355,10 +368,10 @@ fn fused_leaky<'p, 'a: 'p>(
             identity,
             alpha,
         }) if *n == len && *in_zp == out_zp && len > kernels::LeakyTable::ENTRIES => {
-            let table = kernels::LeakyTable::new(*in_zp, *to, *identity, *alpha);
-            steps.next();
-            Some(table)
+            Fusion::Table(kernels::LeakyTable::new(*in_zp, *to, *identity, *alpha))
         }
-        _ => None,
-    }
+        _ => return Fusion::Floor(i8::MIN),
+    };
+    steps.next();
+    fusion
 }

@@ -50,8 +50,7 @@ pub(crate) fn leaky_relu_layer(
 /// ReLUs, 3,504 values, took 180,000 of its 770,000 instructions per image);
 /// a layer of more values builds this table once per call, with the
 /// rescale's short form where it is exact, and looks each value up, inside
-/// the output stage of the convolution before it where it can
-/// ([`Fused::Table`]). Built per call, it costs no memory outside the
+/// the output stage of the layer before it where it can ([`Fused::Table`]). Built per call, it costs no memory outside the
 /// forward pass (a Cortex-M4 agent holds two models in 64 KiB of RAM).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct LeakyTable([i8; LeakyTable::ENTRIES]);
@@ -162,11 +161,11 @@ impl ShortRescale {
 }
 
 /// The activation a layer's output stage applies to each int8 output as it
-/// writes it: the forward pass fuses a ReLU that directly follows a
-/// convolution or a dense layer on its output quantisation, and a leaky
-/// ReLU that directly follows a convolution of more than 256 outputs, into
-/// the layer, so its outputs are not read and written a second time. The
-/// outputs are the separate activation's, bit for bit.
+/// writes it: the forward pass fuses a ReLU, and a leaky ReLU on more than
+/// 256 outputs, that directly follows a convolution or a dense layer on its
+/// output quantisation into the layer, so its outputs are not read and
+/// written a second time. The outputs are the separate activation's, bit
+/// for bit.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Fused<'t> {
     /// Outputs below the floor are raised to it (a ReLU on the output's
@@ -178,7 +177,6 @@ pub(crate) enum Fused<'t> {
 
 impl Fused<'_> {
     /// The activation of one output `q`.
-    #[cfg(all(target_arch = "arm", feature = "dsp"))]
     #[inline(always)]
     pub(crate) fn one(&self, q: i8) -> i8 {
         match self {

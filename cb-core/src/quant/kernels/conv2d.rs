@@ -119,16 +119,14 @@ pub(crate) fn conv2d_at(
         return Ok(());
     }
     unfused(level, s, lin, input, col, out)?;
-    if !matches!(act, Fused::Floor(i8::MIN)) {
-        let n = s
-            .positions()
-            .and_then(|p| p.checked_mul(s.out_c))
-            .ok_or(Error::SizeOverflow)?;
-        let out = out.get_mut(..n).ok_or(Error::KernelLength {
-            what: "int8 conv2d output",
-        })?;
-        act.apply(out);
-    }
+    let n = s
+        .positions()
+        .and_then(|p| p.checked_mul(s.out_c))
+        .ok_or(Error::SizeOverflow)?;
+    let out = out.get_mut(..n).ok_or(Error::KernelLength {
+        what: "int8 conv2d output",
+    })?;
+    act.apply(out);
     Ok(())
 }
 

@@ -7,6 +7,7 @@
 //! feature on ARM the SMLAD loop of [`super::arm`] (the firmware's), with
 //! the same int32 accumulators.
 
+use super::activation::Fused;
 use super::requant::requant;
 use crate::error::{Error, Result};
 use crate::quant::linear::QLinear;
@@ -19,18 +20,18 @@ const BLOCK: usize = 16;
 /// `j < outputs`, [`BLOCK`] outputs at a time with wrapping int32
 /// accumulators, as TFLM.
 pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-    dense_from(0, lin, input, outputs, out, i8::MIN)
+    dense_from(0, lin, input, outputs, out, Fused::Floor(i8::MIN))
 }
 
 /// [`dense`] for outputs `first..outputs` only (the SIMD kernels' leftover
-/// outputs), each raised to at least `floor` (see [`dense_at`]).
+/// outputs), each through the fused activation `act` (see [`dense_at`]).
 fn dense_from(
     first: usize,
     lin: &QLinear<'_>,
     input: &[i8],
     outputs: usize,
     out: &mut [i8],
-    floor: i8,
+    act: Fused<'_>,
 ) -> Result<()> {
     let mut o0 = first;
     while o0 < outputs {
@@ -57,7 +58,7 @@ fn dense_from(
         for (j, &a) in acc.iter().take(n).enumerate() {
             *out.get_mut(o0 + j).ok_or(Error::KernelLength {
                 what: "int8 dense output",
-            })? = requant(a, lin, o0 + j)?.max(floor);
+            })? = act.one(requant(a, lin, o0 + j)?);
         }
         o0 += n;
     }
@@ -65,34 +66,32 @@ fn dense_from(
 }
 
 /// [`dense`] with the multiply-accumulate loop of `level` (a level this
-/// machine does not support runs the scalar kernel), then every output
-/// below `floor` raised to it: a ReLU that follows the layer, fused (its
-/// zero point; `i8::MIN` for none). Bit for bit [`dense`]'s outputs, then
-/// [`relu`](super::relu)'s.
+/// machine does not support runs the scalar kernel), then the activation
+/// `act` on every output: a ReLU or a leaky ReLU that follows the layer,
+/// fused (`Fused::Floor(i8::MIN)` for none). Bit for bit [`dense`]'s
+/// outputs, then the activation's.
 pub(crate) fn dense_at(
     level: Level,
     lin: &QLinear<'_>,
     input: &[i8],
     outputs: usize,
     out: &mut [i8],
-    floor: i8,
+    act: Fused<'_>,
 ) -> Result<()> {
-    // The DSP path raises its outputs as it writes them.
+    // The DSP path applies the activation as it writes its outputs.
     #[cfg(all(target_arch = "arm", feature = "dsp"))]
     if (-128..=127).contains(&lin.in_zp) {
-        return dense_dsp(lin, input, outputs, out, floor);
+        return dense_dsp(lin, input, outputs, out, act);
     }
     unfused(level, lin, input, outputs, out)?;
-    if floor > i8::MIN {
-        let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
-            what: "int8 dense output",
-        })?;
-        super::relu(out, i32::from(floor));
-    }
+    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
+        what: "int8 dense output",
+    })?;
+    act.apply(out);
     Ok(())
 }
 
-/// [`dense_at`]'s layer, without the floor.
+/// [`dense_at`]'s layer, without the activation.
 fn unfused(
     level: Level,
     lin: &QLinear<'_>,
@@ -128,14 +127,14 @@ const FEW_PAIRS: usize = 64;
 /// and an int8 input zero point (so `x - zp` fits an int16 half). The inputs
 /// minus the zero point are packed in pairs once per call; an odd last
 /// input and the last `outputs mod 4` outputs are added one by one. Then
-/// the scalar requantisation, and `floor` as in [`dense_at`].
+/// the scalar requantisation, and `act` as in [`dense_at`].
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 fn dense_dsp(
     lin: &QLinear<'_>,
     input: &[i8],
     outputs: usize,
     out: &mut [i8],
-    floor: i8,
+    act: Fused<'_>,
 ) -> Result<()> {
     use super::arm;
     let n_in = input.len();
@@ -147,7 +146,7 @@ fn dense_dsp(
         what: "int8 dense output",
     })?;
     if n_in / 2 > DSP_PAIRS || outputs == 0 {
-        return dense_from(0, lin, input, outputs, out, floor);
+        return dense_from(0, lin, input, outputs, out, act);
     }
     let zp = lin.in_zp;
     // Zeroed only as large as needed (a head's 32 pairs, or the most).
@@ -190,10 +189,10 @@ fn dense_dsp(
             }
             *out.get_mut(o + j).ok_or(Error::KernelLength {
                 what: "int8 dense output",
-            })? = requant(acc, lin, o + j)?.max(floor);
+            })? = act.one(requant(acc, lin, o + j)?);
         }
     }
-    dense_from(4 * quads, lin, input, outputs, out, floor)
+    dense_from(4 * quads, lin, input, outputs, out, act)
 }
 
 /// [`dense`] with AVX2 sums ([`super::x86::dense_block`]: 64, 32 or 16
@@ -338,7 +337,7 @@ mod tests {
     /// that result.
     fn at_every_level(lin: &QLinear<'_>, x: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
         testing::at_every_level(out, |level, out| {
-            dense_at(level, lin, x, outputs, out, i8::MIN)
+            dense_at(level, lin, x, outputs, out, Fused::Floor(i8::MIN))
         })
     }
 

@@ -190,25 +190,33 @@ fn check_conv(s: &Conv2dShape, l: &Layer, x: &[i8], what: &str) {
     }
 }
 
-/// Every level against the scalar kernel on one dense layer.
+/// Every level against the scalar kernel on one dense layer, as
+/// [`check_conv`] does: without an activation, with a fused ReLU's floor and
+/// with a fused leaky ReLU's table.
 fn check_dense(inputs: usize, outputs: usize, l: &Layer, x: &[i8], what: &str) {
     let mut want = vec![0i8; outputs];
     dense(&l.lin(), x, outputs, &mut want).unwrap();
     let floor = fused_floor(l.out_zp);
     let mut raised = want.clone();
     relu(&mut raised, i32::from(floor));
+    let table = fused_table(l);
+    let mut leaky = want.clone();
+    table.apply(&mut leaky);
     for level in crate::simd::supported() {
-        let mut got = vec![0x55i8; outputs];
-        dense_at(level, &l.lin(), x, outputs, &mut got, i8::MIN).unwrap();
-        assert_eq!(got, want, "{} {what}: {inputs} x {outputs}", level.name());
-        let mut got = vec![0x55i8; outputs];
-        dense_at(level, &l.lin(), x, outputs, &mut got, floor).unwrap();
-        assert_eq!(
-            got,
-            raised,
-            "{} {what}, floor {floor}: {inputs} x {outputs}",
-            level.name()
-        );
+        for (act, want, name) in [
+            (Fused::Floor(i8::MIN), &want, "none"),
+            (Fused::Floor(floor), &raised, "floor"),
+            (Fused::Table(&table), &leaky, "leaky table"),
+        ] {
+            let mut got = vec![0x55i8; outputs];
+            dense_at(level, &l.lin(), x, outputs, &mut got, act).unwrap();
+            assert_eq!(
+                &got,
+                want,
+                "{} {what}, {name}: {inputs} x {outputs}",
+                level.name()
+            );
+        }
     }
 }
 
