@@ -7,7 +7,8 @@
 //! there is one writer. [`random`] builds seeded random models of a given
 //! architecture, including the paper's Atari-sized compressor. [`quantise`]
 //! turns an f32 model into an int8 one by post-training quantisation with
-//! calibration observations. [`fileio`] holds the file and terminal
+//! calibration observations. [`upgrade`] rewrites a blob of an older
+//! format version as the current one. [`fileio`] holds the file and terminal
 //! conventions of the project's command-line tools.
 #![deny(missing_docs)]
 
@@ -15,6 +16,7 @@ pub mod fileio;
 mod owned;
 pub mod quantise;
 pub mod random;
+pub mod upgrade;
 
 pub use owned::{BlobError, OwnedBlob, OwnedTensor};
 pub use quantise::{QuantBlob, RawTensor};

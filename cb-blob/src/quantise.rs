@@ -172,7 +172,9 @@ fn i32_bytes(v: impl IntoIterator<Item = i32>) -> Vec<u8> {
 
 /// Quantise one weight/bias pair. `channels_first`: the weight's first
 /// dimension is the output channel (conv `[out, in, kh, kw]`); otherwise the
-/// last (dense `[in, out]`).
+/// last (dense `[in, out]`). The int8 weight is written output channel first
+/// either way: a dense weight becomes `[out, in]`, the layout of int8 blobs
+/// from format version 3 (`cb_core::blob::INT8_OUT_IN_VERSION`).
 fn linear(
     out: &mut Vec<RawTensor>,
     blob: &OwnedBlob,
@@ -215,7 +217,7 @@ fn linear(
             let v = (f64::from(w.data[index(c, k)]) / s_w)
                 .round()
                 .clamp(-127.0, 127.0) as i8;
-            q[index(c, k)] = v as u8;
+            q[c * per + k] = v as u8;
         }
         let s_b = f64::from(s_in) * s_w;
         bias.push(
@@ -227,9 +229,13 @@ fn linear(
         mult.push(r.multiplier);
         shift.push(r.shift);
     }
+    let shape = match w.shape[..] {
+        [inputs, outputs] => vec![outputs, inputs],
+        _ => w.shape.clone(),
+    };
     out.push(RawTensor {
         name: w.name.clone(),
-        shape: w.shape.clone(),
+        shape,
         bytes: q,
     });
     out.push(RawTensor {

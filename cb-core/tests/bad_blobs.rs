@@ -6,7 +6,7 @@
 
 use cb_blob::OwnedBlob;
 use cb_blob::random::{random_blob, small_compressor, tiny_compressor};
-use cb_core::blob::{self, Activation, Layer, MIN_BLOB_LEN};
+use cb_core::blob::{self, Activation, FORMAT_VERSION, Layer, MIN_BLOB_LEN};
 use cb_core::{Error, Model, TensorSlot};
 
 fn valid() -> OwnedBlob {
@@ -66,12 +66,13 @@ fn wrong_magic() {
 #[test]
 fn wrong_version_is_reported_before_the_checksum() {
     let bytes = valid().to_bytes().unwrap();
-    let v3 = reencode(&bytes, |b| b.version = 3);
+    let next = FORMAT_VERSION + 1;
+    let future = reencode(&bytes, |b| b.version = next);
     assert_eq!(
-        Model::from_bytes(&v3).unwrap_err(),
+        Model::from_bytes(&future).unwrap_err(),
         Error::UnsupportedVersion {
-            found: 3,
-            supported: 2
+            found: next,
+            supported: FORMAT_VERSION
         }
     );
     // Even with a stale checksum the version error wins: it is the more useful one.

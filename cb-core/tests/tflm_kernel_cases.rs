@@ -69,8 +69,8 @@
 //! bias 0, rescale 1.0 = multiplier 2^30 with shift 1, input and output zero
 //! points equal), which returns the layer's int8 output unchanged:
 //! `mbqm(q - zp, 1.0) + zp = q`. Dense cases also run with the layer as the
-//! value head itself. Layouts are converted (NHWC -> CHW, OHWI -> OIHW,
-//! `[out, in]` -> `[in, out]`) and a batch is run one sample at a time.
+//! value head itself. Layouts are converted (NHWC -> CHW, OHWI -> OIHW;
+//! dense weights stay `[out, in]`) and a batch is run one sample at a time.
 //!
 //! Every case runs at every kernel level this machine supports
 //! ([`QuantModel::infer_quantised_at`] with each of
@@ -992,14 +992,13 @@ impl FcCase {
             .0
     }
 
-    /// cb-core's weights and biases: `[in, out]`, a null bias as zeros.
+    /// cb-core's weights and biases: TFLM's `[out, in]` as it is (int8
+    /// blobs' layout from format version 3), a null bias as zeros.
     fn linear(&self) -> Linear {
         let (n, m) = (self.inputs, self.outputs);
         Linear {
-            shape: vec![n, m],
-            weight: (0..n * m)
-                .map(|k| self.weight[(k % m) * n + k / m])
-                .collect(),
+            shape: vec![m, n],
+            weight: self.weight.clone(),
             bias: self.bias.clone().unwrap_or_else(|| vec![0; m]),
             requant: self.requant.clone(),
         }

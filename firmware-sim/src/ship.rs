@@ -13,7 +13,7 @@ use treasure_hunt::{Onset, World};
 
 use crate::decode::decode_all;
 use crate::report::Report;
-use crate::simulate::simulate_portable;
+use crate::simulate::{simulate_portable, with_portable};
 
 /// Figures of one recorded scenario, as the tests compare them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -138,16 +138,25 @@ pub fn ship(
     let mut f32_agent = main
         .agent(&policy, &compressor, None)
         .with_context(|| format!("loading the blobs of {}", run.display()))?;
-    let frames = calibration_frames(&mut f32_agent, &main, calibration_steps, calibration_seed)?;
-    let quantise = |bytes: &[u8], what: &str| -> Result<Vec<u8>> {
-        let owned = cb_blob::OwnedBlob::from_bytes(bytes)
-            .with_context(|| format!("reading the {what} blob"))?;
-        Ok(cb_blob::quantise::quantise(&owned, &frames)
-            .with_context(|| format!("quantising the {what} blob"))?
-            .to_bytes()?)
-    };
-    let policy_q = quantise(&policy, "policy")?;
-    let compressor_q = quantise(&compressor, "compressor")?;
+    // The calibration frames and activation ranges come from the portable
+    // f32 kernels, as the recorded figures do: the SIMD ones differ in the
+    // last bits of some sums, which moved a calibrated range (and so the int8
+    // blob) from one machine to another.
+    let (policy_q, compressor_q) = with_portable(|| -> Result<(Vec<u8>, Vec<u8>)> {
+        let frames =
+            calibration_frames(&mut f32_agent, &main, calibration_steps, calibration_seed)?;
+        let quantise = |bytes: &[u8], what: &str| -> Result<Vec<u8>> {
+            let owned = cb_blob::OwnedBlob::from_bytes(bytes)
+                .with_context(|| format!("reading the {what} blob"))?;
+            Ok(cb_blob::quantise::quantise(&owned, &frames)
+                .with_context(|| format!("quantising the {what} blob"))?
+                .to_bytes()?)
+        };
+        Ok((
+            quantise(&policy, "policy")?,
+            quantise(&compressor, "compressor")?,
+        ))
+    })?;
     let fw = Scenario::firmware();
     let manifest = Manifest {
         train_command: train_command.to_string(),

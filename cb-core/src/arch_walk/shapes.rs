@@ -57,6 +57,19 @@ impl Weight {
         }
     }
 
+    /// A dense weight as int8 blobs from format version 3 store it,
+    /// `[outputs, inputs]` (TFLite's fully-connected layout: each output's
+    /// weights contiguous); a convolution's weight is returned as it is.
+    pub fn out_in(self) -> Self {
+        match self.dims {
+            [inputs, outputs, 0, 0] if self.rank == 2 => Weight {
+                dims: [outputs, inputs, 0, 0],
+                ..self
+            },
+            _ => self,
+        }
+    }
+
     /// The weight's dimensions, outermost first.
     pub fn shape(&self) -> &[usize] {
         self.dims.get(..self.rank).unwrap_or(&self.dims)

@@ -10,8 +10,13 @@ use super::tensor::TensorRef;
 /// First four bytes of every blob.
 pub const MAGIC: [u8; 4] = *b"CBNB";
 
-/// The blob format version this build writes (it also reads version 1).
-pub const FORMAT_VERSION: u16 = 2;
+/// The blob format version this build writes (it also reads versions 1
+/// and 2).
+pub const FORMAT_VERSION: u16 = 3;
+
+/// The first format version whose int8 blobs store dense weights `[out,
+/// in]` (earlier ones: `[in, out]`, as f32 blobs do).
+pub const INT8_OUT_IN_VERSION: u16 = 3;
 
 /// The oldest format version this build reads.
 pub const OLDEST_FORMAT_VERSION: u16 = 1;

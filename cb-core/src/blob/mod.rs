@@ -1,6 +1,6 @@
 //! The model blob: the one serde type tree the trainer writes and the core reads.
 //!
-//! # Wire format, version 2
+//! # Wire format, version 3
 //!
 //! A blob is the [postcard] encoding of [`Blob`] followed by a CRC-32 of
 //! everything before it. postcard writes integers as LEB128 varints (`u16`,
@@ -25,7 +25,9 @@
 //! elements, little-endian).
 //!
 //! Version 1 is the same without the `precision` field (always f32). It still
-//! loads: [`decode`] reads it as an f32 blob.
+//! loads: [`decode`] reads it as an f32 blob. Version 2 is version 3's
+//! encoding with int8 dense weights `[in, out]` (see "int8 blobs"); it
+//! still loads too.
 //!
 //! ## Tensor slots
 //!
@@ -52,7 +54,13 @@
 //!
 //! The same slots in the same order and shapes, with these element types:
 //! `input.mean` and `input.std` f32; every weight int8 (one byte, in
-//! `[-127, 127]`); every bias int32. After each bias come two int32 tensors of
+//! `[-127, 127]`); every bias int32. One layout differs: from version 3
+//! ([`INT8_OUT_IN_VERSION`]) the weights of dense layers and heads are
+//! `[out, in]` (`[K, F]`, `[A, F]`, ...), TFLite's fully-connected layout,
+//! so that each output's weights are contiguous for the int8 dot products
+//! (SMLAD on the Cortex-M4, `maddubs` on x86). A version-2 int8 blob, whose
+//! dense weights are `[in, out]`, still loads and runs on the scalar dense
+//! kernel. After each bias come two int32 tensors of
 //! shape `[out]` with the per-channel [`Requant`] of that layer or head:
 //! `<owner>.multiplier` and `<owner>.shift` (e.g. `layers.0.multiplier`,
 //! `compressor.mu.shift`). See [`crate::quant`] for the arithmetic.
@@ -73,7 +81,8 @@ mod tensor;
 pub use arch::{Activation, Architecture, Heads, InputShape, Layer, MAX_LAYERS};
 pub use codec::{MIN_BLOB_LEN, decode, encode_into, encoded_len};
 pub use format::{
-    Blob, BlobV1, FORMAT_VERSION, MAGIC, MAX_TENSORS, OLDEST_FORMAT_VERSION, Preprocess,
+    Blob, BlobV1, FORMAT_VERSION, INT8_OUT_IN_VERSION, MAGIC, MAX_TENSORS, OLDEST_FORMAT_VERSION,
+    Preprocess,
 };
 pub use precision::{ActQuant, HeadsQuant, LayerQuant, Precision, QParams, QuantSpec, Requant};
 pub use tensor::{Bytes, F32Le, MAX_RANK, TensorRef};

@@ -41,3 +41,14 @@ pub(crate) struct QLinear<'a> {
     /// Zero point of the output activation.
     pub out_zp: i32,
 }
+
+/// How an int8 blob lays out the weights of its dense layers and heads
+/// (see the int8 section of [`crate::blob`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum DenseLayout {
+    /// `[out, in]`, from format version 3 on: each output's weights
+    /// contiguous, as every kernel level's dot products read them.
+    OutIn,
+    /// `[in, out]`, format version 2: run by the scalar kernel only.
+    InOut,
+}

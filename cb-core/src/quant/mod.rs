@@ -237,7 +237,7 @@ impl<'a> QuantModel<'a> {
                     let fusion = fuse(&mut steps, *outputs, lin.out_zp);
                     let out = first_mut(next, *outputs)?;
                     let x = first(cur, *inputs)?;
-                    kernels::dense_at(level, lin, x, *outputs, out, fusion.act())?;
+                    kernels::dense_at(level, self.plan.dense, lin, x, *outputs, out, fusion.act())?;
                     core::mem::swap(&mut cur, &mut next);
                     len = *outputs;
                 }
@@ -264,6 +264,7 @@ impl<'a> QuantModel<'a> {
                 Some(h) => {
                     kernels::dense_at(
                         level,
+                        self.plan.dense,
                         &h.lin,
                         features,
                         h.outputs,

@@ -2,10 +2,11 @@
 //! ([`crate::arch_walk`]), then every tensor's name, shape and byte length and
 //! every quantisation parameter's range, into the steps the forward pass runs.
 
-use super::linear::{I32Le, QLinear};
+use super::linear::{DenseLayout, I32Le, QLinear};
 use crate::arch_walk::{self, Head, LayerShape, Sizes, Weight};
 use crate::blob::{
-    ActQuant, Activation, Blob, F32Le, MAX_LAYERS, Precision, QParams, QuantSpec, Requant,
+    ActQuant, Activation, Blob, F32Le, INT8_OUT_IN_VERSION, MAX_LAYERS, Precision, QParams,
+    QuantSpec, Requant,
 };
 use crate::error::{Error, Owner, Result, TensorSlot};
 use crate::kernels::conv2d::Conv2dShape;
@@ -59,6 +60,8 @@ pub(crate) struct QPlan<'a> {
     pub sigma: Option<QHead<'a>>,
     pub policy: Option<QHead<'a>>,
     pub value: Option<QHead<'a>>,
+    /// The layout of every dense layer's and head's weights.
+    pub dense: DenseLayout,
     /// Input, feature and scratch sizes, parameters and MACs.
     pub sizes: Sizes,
 }
@@ -141,6 +144,16 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
     // The whole architecture is walked first, so every structural error comes
     // before any tensor or quantisation error.
     let walked = arch_walk::walk(arch)?;
+    let dense = if blob.version >= INT8_OUT_IN_VERSION {
+        DenseLayout::OutIn
+    } else {
+        DenseLayout::InOut
+    };
+    // A dense weight's shape in this blob's layout.
+    let laid_out = |w: Weight| match dense {
+        DenseLayout::OutIn => w.out_in(),
+        DenseLayout::InOut => w,
+    };
     if spec.layers.len() != arch.layers.len() {
         return Err(Error::InvalidQuantisation {
             reason: "the spec needs one entry per layer",
@@ -184,7 +197,7 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
                 inputs,
                 outputs,
                 lin: take(
-                    Weight::dense(inputs, outputs),
+                    laid_out(Weight::dense(inputs, outputs)),
                     "a dense layer has an activation rescale",
                 )?,
             },
@@ -244,7 +257,7 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
                 let zps = [cur.zero_point, q.zero_point];
                 Ok(Some(QHead {
                     outputs: weight.outputs,
-                    lin: linear(&mut r, slots, head.owner(), weight, zps)?,
+                    lin: linear(&mut r, slots, head.owner(), laid_out(weight), zps)?,
                     out: q,
                 }))
             }
@@ -267,6 +280,7 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
         sigma,
         policy,
         value,
+        dense,
         sizes: walked.walk.sizes(walked.heads.features)?,
     })
 }

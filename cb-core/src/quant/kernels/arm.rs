@@ -20,9 +20,9 @@
 //!   so each weight word needs only its own two `SXTB16`s, shared by four
 //!   output positions ([`dot_four_rows`]) or, for one position, each patch load
 //!   by two output channels ([`dot_pair`]).
-//! - dense ([`dense_quad`]): weights are `[in, out]`, so the two inputs of a
-//!   pair sit a row apart; after `SXTB16` each weight half meets its input
-//!   half in one `SMLAxy`.
+//! - dense: weights `[out, in]` are a convolution's rows at one position:
+//!   the input is expanded once and each pair of rows dotted with it
+//!   ([`dot_pair`]).
 
 use core::arch::asm;
 
@@ -117,15 +117,72 @@ pub(super) fn expand(x: &[i8], zp: i32, out: &mut [u32]) {
 }
 
 /// `sum_i w0[i] * x[i]` and `sum_i w1[i] * x[i]` over the whole words of
-/// the patch (`xq` from [`expand`]), wrapping. Out of line so that its two
-/// accumulators stay in registers (inlined into the kernel they were
-/// spilled to the stack on every step).
+/// the patch (`xq` from [`expand`]), wrapping: the groups of four taps that
+/// both rows and `xq` hold. Two groups per pass of the loop, in registers:
+/// one `LDRD` of the patch, one `LDR` per row, two `SXTB16` and two `SMLAD`
+/// per row and group, 24 instructions per 16 multiply-accumulates (the
+/// compiler's loop of the same arithmetic took 14 per 8); an odd last group
+/// after the loop. Out of line so that its accumulators stay in registers.
 #[inline(never)]
 pub(super) fn dot_pair(w0: &[u8], w1: &[u8], xq: &[u32]) -> (i32, i32) {
-    let (mut a0, mut a1) = (0i32, 0i32);
     let (w0, _) = w0.as_chunks::<4>();
     let (w1, _) = w1.as_chunks::<4>();
-    for ((u, v), x) in w0.iter().zip(w1).zip(xq.as_chunks::<2>().0) {
+    let (x, _) = xq.as_chunks::<2>();
+    let groups = w0.len().min(w1.len()).min(x.len());
+    let (mut a0, mut a1) = (0i32, 0i32);
+    let passes = groups / 2;
+    if passes > 0 {
+        // SAFETY: pass `g` reads the words `2g` and `2g + 1` of both rows
+        // (unaligned `LDR`s are allowed on ARMv7-M) and the pairs `2g` and
+        // `2g + 1` of `xq` (`LDRD`s of a word-aligned `[u32]`), all inside
+        // the slices since `2 * passes <= groups`. Only registers are
+        // written; the flags are clobbered by `subs`.
+        unsafe {
+            asm!(
+                "2:",
+                "ldrd {x0}, {x1}, [{xp}], #8",
+                "ldr {u}, [{p0}], #4",
+                "ldr {v}, [{p1}], #4",
+                "sxtb16 {t}, {u}",
+                "smlad {a0}, {t}, {x0}, {a0}",
+                "sxtb16 {u}, {u}, ror #8",
+                "smlad {a0}, {u}, {x1}, {a0}",
+                "sxtb16 {t}, {v}",
+                "smlad {a1}, {t}, {x0}, {a1}",
+                "sxtb16 {v}, {v}, ror #8",
+                "smlad {a1}, {v}, {x1}, {a1}",
+                "ldrd {x0}, {x1}, [{xp}], #8",
+                "ldr {u}, [{p0}], #4",
+                "ldr {v}, [{p1}], #4",
+                "sxtb16 {t}, {u}",
+                "smlad {a0}, {t}, {x0}, {a0}",
+                "sxtb16 {u}, {u}, ror #8",
+                "smlad {a0}, {u}, {x1}, {a0}",
+                "sxtb16 {t}, {v}",
+                "smlad {a1}, {t}, {x0}, {a1}",
+                "sxtb16 {v}, {v}, ror #8",
+                "smlad {a1}, {v}, {x1}, {a1}",
+                "subs {n}, {n}, #1",
+                "bne 2b",
+                xp = inout(reg) xq.as_ptr() => _,
+                p0 = inout(reg) w0.as_ptr() => _,
+                p1 = inout(reg) w1.as_ptr() => _,
+                n = inout(reg) passes => _,
+                a0 = inout(reg) a0,
+                a1 = inout(reg) a1,
+                x0 = out(reg) _,
+                x1 = out(reg) _,
+                u = out(reg) _,
+                v = out(reg) _,
+                t = out(reg) _,
+                options(pure, readonly, nostack),
+            );
+        }
+    }
+    if groups % 2 == 1
+        && let (Some(u), Some(v), Some(x)) =
+            (w0.get(groups - 1), w1.get(groups - 1), x.get(groups - 1))
+    {
         let (u, v) = (word(u), word(v));
         a0 = smlad(sxtb16(u), x[0], a0);
         a0 = smlad(sxtb16_ror8(u), x[1], a0);
@@ -151,7 +208,7 @@ pub(super) type Quad = [[u32; 8]; QUAD_GROUPS];
 /// patches ([`Quad`]). Row `c`'s four sums go to `sums[c * STRIDE..][..4]`.
 /// Each weight word is loaded and split (`SXTB16`) once for the four
 /// positions: 17 instructions per 16 multiply-accumulates, where
-/// [`dot_pair`]'s two channels at one position take 14 per 8; the rows are
+/// [`dot_pair`]'s two channels at one position take 12 per 8; the rows are
 /// a loop of the same assembly (its state between rows in a four-word
 /// context on the stack: 15 instructions per row, where a call per row and
 /// the copy of its sums took about 35). Returns `false`, writing nothing,
@@ -372,116 +429,4 @@ pub(super) fn dot(w: &[u8], xq: &[u32]) -> i32 {
         a = smlad(sxtb16_ror8(u), x[1], a);
     }
     a
-}
-
-/// Dense sums of four consecutive outputs `o..o+4` over the input pairs
-/// `(2j, 2j+1)` of `xp` (`[x[2j] - zp, x[2j+1] - zp]` as int16 halves):
-/// `w` is the weight `[in, out]` with rows `outputs` bytes long, of which
-/// the first `2 * xp.len()` rows are read. Returns the four wrapping sums
-/// (zero where the weights are too short, which the caller's lengths rule
-/// out).
-///
-/// One pass of the loop takes two input pairs (one `LDRD`): for each, it
-/// reads the four weights of row `2j` and of row `2j+1` as words, splits
-/// each into its even and odd bytes (`SXTB16`), and multiplies each half by
-/// its input with `SMLAxy` (one 16 x 16 product, half-selected, wrapping
-/// 32-bit accumulate): 33 instructions per 16 multiply-accumulates, in
-/// registers (one pair per pass took 18 per 8; the compiler's schedule of
-/// the same arithmetic spilled and took 25). An odd last pair is added
-/// after the loop.
-#[inline(never)]
-pub(super) fn dense_quad(xp: &[u32], w: &[u8], outputs: usize, o: usize) -> [i32; 4] {
-    let n = xp.len();
-    // The last word read starts at (2n - 1) * outputs + o.
-    let last = n
-        .checked_mul(2)
-        .and_then(|r| r.checked_sub(1))
-        .and_then(|r| r.checked_mul(outputs))
-        .and_then(|r| r.checked_add(o))
-        .and_then(|r| r.checked_add(4));
-    let (Some(end), true) = (last, o + 4 <= outputs) else {
-        return [0; 4];
-    };
-    if end > w.len() || u32::try_from(outputs).is_err() {
-        return [0; 4];
-    }
-    let (mut a0, mut a1, mut a2, mut a3) = (0i32, 0i32, 0i32, 0i32);
-    let passes = n / 2;
-    if passes > 0 {
-        // SAFETY: the loop runs `passes >= 1` times; pass `g` reads `xp[2g]`
-        // and `xp[2g + 1]` (one `LDRD`; a `[u32]` is word-aligned) and the
-        // words at `w[r * outputs + o..][..4]` for the rows `r = 4g..4g + 4`,
-        // all inside the slices by the check above (`4g + 3 <= 2n - 1`;
-        // unaligned word loads are allowed on ARMv7-M). Only registers are
-        // written; the flags are clobbered by `subs`.
-        unsafe {
-            asm!(
-                "2:",
-                "ldrd {p}, {q}, [{xp}], #8",
-                "ldr {u}, [{w}]",
-                "sxtb16 {t}, {u}",
-                "sxtb16 {u}, {u}, ror #8",
-                "smlabb {a0}, {t}, {p}, {a0}",
-                "smlatb {a2}, {t}, {p}, {a2}",
-                "smlabb {a1}, {u}, {p}, {a1}",
-                "smlatb {a3}, {u}, {p}, {a3}",
-                "ldr {u}, [{w}, {s}]",
-                "add {w}, {w}, {s}, lsl #1",
-                "sxtb16 {t}, {u}",
-                "sxtb16 {u}, {u}, ror #8",
-                "smlabt {a0}, {t}, {p}, {a0}",
-                "smlatt {a2}, {t}, {p}, {a2}",
-                "smlabt {a1}, {u}, {p}, {a1}",
-                "smlatt {a3}, {u}, {p}, {a3}",
-                "ldr {u}, [{w}]",
-                "sxtb16 {t}, {u}",
-                "sxtb16 {u}, {u}, ror #8",
-                "smlabb {a0}, {t}, {q}, {a0}",
-                "smlatb {a2}, {t}, {q}, {a2}",
-                "smlabb {a1}, {u}, {q}, {a1}",
-                "smlatb {a3}, {u}, {q}, {a3}",
-                "ldr {u}, [{w}, {s}]",
-                "add {w}, {w}, {s}, lsl #1",
-                "sxtb16 {t}, {u}",
-                "sxtb16 {u}, {u}, ror #8",
-                "smlabt {a0}, {t}, {q}, {a0}",
-                "smlatt {a2}, {t}, {q}, {a2}",
-                "smlabt {a1}, {u}, {q}, {a1}",
-                "smlatt {a3}, {u}, {q}, {a3}",
-                "subs {n}, {n}, #1",
-                "bne 2b",
-                xp = inout(reg) xp.as_ptr() => _,
-                w = inout(reg) w.as_ptr().add(o) => _,
-                s = in(reg) outputs,
-                n = inout(reg) passes => _,
-                a0 = inout(reg) a0,
-                a1 = inout(reg) a1,
-                a2 = inout(reg) a2,
-                a3 = inout(reg) a3,
-                p = out(reg) _,
-                q = out(reg) _,
-                u = out(reg) _,
-                t = out(reg) _,
-                options(pure, readonly, nostack),
-            );
-        }
-    }
-    if n % 2 == 1
-        && let Some(&p) = xp.last()
-    {
-        // The odd last pair, rows 2n - 2 and 2n - 1 (inside: checked above).
-        let (lo, hi) = (
-            i32::from(p as u16 as i16),
-            i32::from((p >> 16) as u16 as i16),
-        );
-        let row = |r: usize| w.get(r * outputs + o..r * outputs + o + 4);
-        if let (Some(r0), Some(r1)) = (row(2 * n - 2), row(2 * n - 1)) {
-            let accs = [&mut a0, &mut a1, &mut a2, &mut a3];
-            for ((a, &w0), &w1) in accs.into_iter().zip(r0).zip(r1) {
-                let (w0, w1) = (i32::from(w0 as i8), i32::from(w1 as i8));
-                *a = a.wrapping_add(w0 * lo).wrapping_add(w1 * hi);
-            }
-        }
-    }
-    [a0, a1, a2, a3]
 }

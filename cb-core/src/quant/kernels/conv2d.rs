@@ -21,8 +21,9 @@ use crate::kernels::conv2d::Conv2dShape;
 use crate::quant::linear::QLinear;
 use crate::simd::Level;
 
-/// `sum_i w[i] * (x[i] - zp)` with TFLM's wrapping int32 accumulator.
-fn dot(w: &[u8], x: &[i8], zp: i32) -> i32 {
+/// `sum_i w[i] * (x[i] - zp)` with TFLM's wrapping int32 accumulator (also
+/// the scalar dense kernel's).
+pub(super) fn dot(w: &[u8], x: &[i8], zp: i32) -> i32 {
     // At most 2^31 / (127 * 255) = 66,000 terms fit; validated patch and
     // feature lengths are far below, and wrapping is TFLM's behaviour anyway.
     w.iter().zip(x).fold(0i32, |acc, (&w, &x)| {

@@ -1,30 +1,59 @@
-//! int8 fully connected layer (and head) with burn's `[in, out]` weight
-//! layout.
+//! int8 fully connected layer (and head).
 //!
-//! [`dense`] is the scalar kernel (the oracle); [`dense_at`] runs the AVX2
-//! loop of [`super::x86`] or the VNNI one of [`super::x86_vnni`]
-//! where the level asks for it and the CPU has it, and with the `dsp`
-//! feature on ARM the SMLAD loop of [`super::arm`] (the firmware's), with
-//! the same int32 accumulators.
+//! Weights `[out, in]` (int8 blobs from format version 3, TFLite's layout):
+//! a dense layer is then a convolution at one position whose patch is the
+//! whole input, and [`dense_at`] runs the convolution's dot products:
+//! [`super::x86`]'s AVX2 rows where the level asks for them and the CPU has
+//! them, and with the `dsp` feature on ARM the SXTB16 / SMLAD pairs of
+//! [`super::arm`] (the firmware's), with the same int32 accumulators as the
+//! scalar kernel [`dense`] (the oracle). Weights `[in, out]` (format
+//! version 2) run the scalar [`dense_in_out`].
 
 use super::activation::Fused;
 use super::requant::requant;
 use crate::error::{Error, Result};
-use crate::quant::linear::QLinear;
+use crate::quant::linear::{DenseLayout, QLinear};
 use crate::simd::Level;
 
-/// Outputs accumulated together (one row slice of the weight per input).
-const BLOCK: usize = 16;
+const WEIGHT: Error = Error::KernelLength {
+    what: "int8 dense weight",
+};
+const BIAS: Error = Error::KernelLength {
+    what: "int8 dense bias",
+};
+const OUTPUT: Error = Error::KernelLength {
+    what: "int8 dense output",
+};
 
-/// `out[j] = requant(bias[j] + sum_i w[i][j] * (input[i] - in_zp))` for
-/// `j < outputs`, [`BLOCK`] outputs at a time with wrapping int32
-/// accumulators, as TFLM.
+/// The weights (`outputs x inputs`) and the outputs a dense kernel reads and
+/// writes, checked up front with the biases, so that every kernel returns
+/// the same error for the same wrong lengths.
+fn checked<'a, 'o>(
+    lin: &QLinear<'a>,
+    inputs: usize,
+    outputs: usize,
+    out: &'o mut [i8],
+) -> Result<(&'a [u8], &'o mut [i8])> {
+    let needed = inputs.checked_mul(outputs).ok_or(Error::SizeOverflow)?;
+    let w = lin.weight.get(..needed).ok_or(WEIGHT)?;
+    let out = out.get_mut(..outputs).ok_or(OUTPUT)?;
+    if outputs > 0 && lin.bias.get(outputs - 1).is_none() {
+        return Err(BIAS);
+    }
+    Ok((w, out))
+}
+
+/// `out[j] = requant(bias[j] + sum_i w[j][i] * (input[i] - in_zp))` for `j
+/// < outputs`, weights `[out, in]`, with TFLM's wrapping int32 accumulators:
+/// the oracle the tests hold every level to ([`dense_at`] runs its loop
+/// where no faster one applies).
+#[cfg(test)]
 pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
     dense_from(0, lin, input, outputs, out, Fused::Floor(i8::MIN))
 }
 
-/// [`dense`] for outputs `first..outputs` only (the SIMD kernels' leftover
-/// outputs), each through the fused activation `act` (see [`dense_at`]).
+/// [`dense`] for outputs `first..outputs` only, each through the fused
+/// activation `act` (see [`dense_at`]).
 fn dense_from(
     first: usize,
     lin: &QLinear<'_>,
@@ -33,101 +62,108 @@ fn dense_from(
     out: &mut [i8],
     act: Fused<'_>,
 ) -> Result<()> {
-    let mut o0 = first;
-    while o0 < outputs {
-        let n = BLOCK.min(outputs - o0);
-        let mut acc = [0i32; BLOCK];
-        for (j, a) in acc.iter_mut().take(n).enumerate() {
-            *a = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
-                what: "int8 dense bias",
-            })?;
-        }
-        for (i, &x) in input.iter().enumerate() {
-            let xv = i32::from(x) - lin.in_zp;
-            let start = i * outputs + o0;
-            let row = lin
-                .weight
-                .get(start..start + n)
-                .ok_or(Error::KernelLength {
-                    what: "int8 dense weight",
-                })?;
-            for (a, &w) in acc.iter_mut().zip(row) {
-                *a = a.wrapping_add(xv * i32::from(w as i8));
-            }
-        }
-        for (j, &a) in acc.iter().take(n).enumerate() {
-            *out.get_mut(o0 + j).ok_or(Error::KernelLength {
-                what: "int8 dense output",
-            })? = act.one(requant(a, lin, o0 + j)?);
-        }
-        o0 += n;
+    let k = input.len();
+    let (w, out) = checked(lin, k, outputs, out)?;
+    for j in first..outputs {
+        let row = w.get(j * k..(j + 1) * k).ok_or(WEIGHT)?;
+        let acc = lin
+            .bias
+            .get(j)
+            .ok_or(BIAS)?
+            .wrapping_add(super::conv2d::dot(row, input, lin.in_zp));
+        *out.get_mut(j).ok_or(OUTPUT)? = act.one(requant(acc, lin, j)?);
     }
     Ok(())
 }
 
-/// [`dense`] with the multiply-accumulate loop of `level` (a level this
-/// machine does not support runs the scalar kernel), then the activation
-/// `act` on every output: a ReLU or a leaky ReLU that follows the layer,
-/// fused (`Fused::Floor(i8::MIN)` for none). Bit for bit [`dense`]'s
-/// outputs, then the activation's.
-pub(crate) fn dense_at(
-    level: Level,
+/// Outputs accumulated together by [`dense_in_out`] (one row slice of the
+/// weight per input).
+const BLOCK: usize = 16;
+
+/// [`dense`] on weights `[in, out]` (int8 blobs of format version 2),
+/// [`BLOCK`] outputs at a time, each through `act`.
+fn dense_in_out(
     lin: &QLinear<'_>,
     input: &[i8],
     outputs: usize,
     out: &mut [i8],
     act: Fused<'_>,
 ) -> Result<()> {
-    // The DSP path applies the activation as it writes its outputs.
-    #[cfg(all(target_arch = "arm", feature = "dsp"))]
-    if (-128..=127).contains(&lin.in_zp) {
-        return dense_dsp(lin, input, outputs, out, act);
+    let (w, out) = checked(lin, input.len(), outputs, out)?;
+    let mut o0 = 0;
+    while o0 < outputs {
+        let n = BLOCK.min(outputs - o0);
+        let mut acc = [0i32; BLOCK];
+        for (j, a) in acc.iter_mut().take(n).enumerate() {
+            *a = lin.bias.get(o0 + j).ok_or(BIAS)?;
+        }
+        for (i, &x) in input.iter().enumerate() {
+            let xv = i32::from(x) - lin.in_zp;
+            let start = i * outputs + o0;
+            let row = w.get(start..start + n).ok_or(WEIGHT)?;
+            for (a, &w) in acc.iter_mut().zip(row) {
+                *a = a.wrapping_add(xv * i32::from(w as i8));
+            }
+        }
+        for (j, &a) in acc.iter().take(n).enumerate() {
+            *out.get_mut(o0 + j).ok_or(OUTPUT)? = act.one(requant(a, lin, o0 + j)?);
+        }
+        o0 += n;
     }
-    unfused(level, lin, input, outputs, out)?;
-    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
-        what: "int8 dense output",
-    })?;
-    act.apply(out);
     Ok(())
 }
 
-/// [`dense_at`]'s layer, without the activation.
-fn unfused(
+/// The dense layer with weights in `layout`, with the multiply-accumulate
+/// loops of `level` (a level this machine does not support runs the scalar
+/// kernel), then the activation `act` on every output: a ReLU or a leaky
+/// ReLU that follows the layer, fused (`Fused::Floor(i8::MIN)` for none).
+/// Bit for bit [`dense`]'s outputs, then the activation's.
+pub(crate) fn dense_at(
     level: Level,
+    layout: DenseLayout,
     lin: &QLinear<'_>,
     input: &[i8],
     outputs: usize,
     out: &mut [i8],
+    act: Fused<'_>,
 ) -> Result<()> {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(enc) = crate::simd::vnni(level) {
-        return dense_vnni(enc, lin, input, outputs, out);
+    if layout == DenseLayout::InOut {
+        return dense_in_out(lin, input, outputs, out, act);
+    }
+    // The DSP path applies the activation as it writes its outputs.
+    #[cfg(all(target_arch = "arm", feature = "dsp"))]
+    if dense_dsp(lin, input, outputs, out, act)? {
+        return Ok(());
     }
     #[cfg(target_arch = "x86_64")]
-    if crate::simd::avx2(level) && (-128..=127).contains(&lin.in_zp) {
-        return dense_avx2(lin, input, outputs, out);
+    if crate::simd::avx2(level) && dense_avx2(lin, input, outputs, out)? {
+        act.apply(out.get_mut(..outputs).ok_or(OUTPUT)?);
+        return Ok(());
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = level;
-    dense(lin, input, outputs, out)
+    dense_from(0, lin, input, outputs, out, act)
 }
 
-/// Input pairs the DSP path packs on the stack (2 KiB); a longer input runs
-/// the scalar kernel.
+/// Expanded input words the DSP path keeps on the stack (2 KiB: 1,024
+/// inputs); a longer input runs the scalar kernel.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
-const DSP_PAIRS: usize = 512;
+const DSP_WORDS: usize = 512;
 
-/// The smaller packing buffer of the DSP path (256 bytes, enough for a
-/// head on 64 features).
+/// The smaller expansion buffer (256 bytes: a head on 128 features), zeroed
+/// instead of the larger one where it is enough.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
-const FEW_PAIRS: usize = 64;
+const FEW_WORDS: usize = 64;
 
-/// [`dense`] with SMLAD sums of four outputs over two inputs at a time
-/// ([`super::arm::dense_quad`]), for an ARMv7E-M core (the `dsp` feature)
-/// and an int8 input zero point (so `x - zp` fits an int16 half). The inputs
-/// minus the zero point are packed in pairs once per call; an odd last
-/// input and the last `outputs mod 4` outputs are added one by one. Then
-/// the scalar requantisation, and `act` as in [`dense_at`].
+/// [`dense`] on SXTB16 / SMLAD, for an ARMv7E-M core (the `dsp` feature):
+/// the input minus its zero point is expanded once to int16 pairs
+/// ([`super::arm::expand`], as a convolution's patch), and each pair of
+/// weight rows is dotted with it in one pass ([`super::arm::dot_pair`]);
+/// the last `inputs mod 4` inputs and an odd last output are added one by
+/// one. Then the scalar requantisation, and `act`, as each output is
+/// written. `Ok(false)`, writing nothing, for a layer it does not take (an
+/// input zero point outside int8, no inputs, or more than `2 DSP_WORDS`
+/// inputs), which the caller runs on the scalar kernel.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 fn dense_dsp(
     lin: &QLinear<'_>,
@@ -135,194 +171,110 @@ fn dense_dsp(
     outputs: usize,
     out: &mut [i8],
     act: Fused<'_>,
-) -> Result<()> {
+) -> Result<bool> {
     use super::arm;
-    let n_in = input.len();
-    let needed = n_in.checked_mul(outputs).ok_or(Error::SizeOverflow)?;
-    let w = lin.weight.get(..needed).ok_or(Error::KernelLength {
-        what: "int8 dense weight",
-    })?;
-    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
-        what: "int8 dense output",
-    })?;
-    if n_in / 2 > DSP_PAIRS || outputs == 0 {
-        return dense_from(0, lin, input, outputs, out, act);
-    }
     let zp = lin.in_zp;
-    // Zeroed only as large as needed (a head's 32 pairs, or the most).
+    let k = input.len();
+    let whole = k - k % 4;
+    if k == 0 || whole / 2 > DSP_WORDS || !(-128..=127).contains(&zp) {
+        return Ok(false);
+    }
+    let (w, out) = checked(lin, k, outputs, out)?;
+    // Zeroed only as large as needed.
     let (mut few, mut many);
-    let packed: &mut [u32] = if n_in / 2 <= FEW_PAIRS {
-        few = [0u32; FEW_PAIRS];
+    let xq: &mut [u32] = if whole / 2 <= FEW_WORDS {
+        few = [0u32; FEW_WORDS];
         &mut few
     } else {
-        many = [0u32; DSP_PAIRS];
+        many = [0u32; DSP_WORDS];
         &mut many
     };
-    let (two, odd) = input.as_chunks::<2>();
-    let xp = packed.get_mut(..two.len()).ok_or(Error::SizeOverflow)?;
-    for (p, x) in xp.iter_mut().zip(two) {
-        *p = arm::pair(i32::from(x[0]) - zp, i32::from(x[1]) - zp);
+    let xq = xq.get_mut(..whole / 2).ok_or(Error::SizeOverflow)?;
+    arm::expand(input, zp, xq);
+    let xq = &*xq;
+    let rest = input.get(whole..).unwrap_or(&[]);
+    // The inputs past the last whole word, one by one.
+    let tail = |row: &[u8]| {
+        let row = row.get(whole..).unwrap_or(&[]);
+        row.iter().zip(rest).fold(0i32, |a, (&w, &x)| {
+            a.wrapping_add(i32::from(w as i8) * (i32::from(x) - zp))
+        })
+    };
+    let mut emit = |j: usize, row: &[u8], sum: i32| -> Result<()> {
+        let acc = lin
+            .bias
+            .get(j)
+            .ok_or(BIAS)?
+            .wrapping_add(sum)
+            .wrapping_add(tail(row));
+        *out.get_mut(j).ok_or(OUTPUT)? = act.one(requant(acc, lin, j)?);
+        Ok(())
+    };
+    let mut rows = w.chunks_exact(2 * k);
+    for (j, two) in rows.by_ref().enumerate() {
+        let (r0, r1) = two.split_at(k);
+        let (d0, d1) = arm::dot_pair(r0, r1, xq);
+        emit(2 * j, r0, d0)?;
+        emit(2 * j + 1, r1, d1)?;
     }
-    let xp = &*xp;
-    // the rows of the odd last input, if any
-    let last = odd.first().map(|&x| {
-        (
-            i32::from(x) - zp,
-            w.get((n_in - 1) * outputs..).unwrap_or(&[]),
-        )
-    });
-    let quads = outputs / 4;
-    for q in 0..quads {
-        let o = 4 * q;
-        let sums = arm::dense_quad(xp, w, outputs, o);
-        for (j, sum) in sums.into_iter().enumerate() {
-            let mut acc = lin
-                .bias
-                .get(o + j)
-                .ok_or(Error::KernelLength {
-                    what: "int8 dense bias",
-                })?
-                .wrapping_add(sum);
-            if let Some((xv, row)) = last {
-                let wv = row.get(o + j).map_or(0, |&w| i32::from(w as i8));
-                acc = acc.wrapping_add(xv * wv);
-            }
-            *out.get_mut(o + j).ok_or(Error::KernelLength {
-                what: "int8 dense output",
-            })? = act.one(requant(acc, lin, o + j)?);
-        }
+    let last = rows.remainder();
+    if !last.is_empty() {
+        emit(outputs - 1, last, arm::dot(last, xq))?;
     }
-    dense_from(4 * quads, lin, input, outputs, out, act)
+    Ok(true)
 }
 
-/// [`dense`] with AVX2 sums ([`super::x86::dense_block`]: 64, 32 or 16
-/// outputs per pass over the inputs), then the bias and the requantisation
-/// per output as in [`dense`]. Only for a CPU with AVX2 and an int8 input
-/// zero point; lengths are checked up front.
+/// [`dense`] with AVX2 sums: per group of up to `GROUP` outputs, the rows'
+/// weight sums fold the input zero point into the bias, as the convolution
+/// does (`sum_i w[i] (x[i] - zp) = sum_i w[i] x[i] - zp sum_i w[i]`, modulo
+/// 2^32), then [`super::x86::dot_rows`] (or `dot_short_rows` for at most 16
+/// inputs) and the scalar rescale per output. `Ok(false)` for no inputs
+/// (nothing written) or a weight of -128 (which the plan rejects), which
+/// the caller then runs on the scalar kernel. Only for a CPU with AVX2.
 #[cfg(target_arch = "x86_64")]
-fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-    use super::x86::DENSE_LANES as L;
-    let (w, out) = simd_slices(lin, input, outputs, out)?;
-    let mut o0 = 0;
-    while o0 < outputs {
-        let left = outputs - o0;
-        // SAFETY: `dense_avx2` runs only where the CPU has AVX2, with an int8
-        // zero point (both checked by `dense_at`).
-        o0 += unsafe {
-            if left > 2 * L {
-                block::<4>(lin, input, w, o0, out)
-            } else if left > L {
-                block::<2>(lin, input, w, o0, out)
+fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<bool> {
+    use super::patch::{GROUP, fold_bias};
+    use super::requant::{clamp_int8, params, rescale};
+    use super::x86;
+    let k = input.len();
+    if k == 0 {
+        return Ok(false);
+    }
+    let (w, out) = checked(lin, k, outputs, out)?;
+    // (A -128 found in a later group leaves earlier groups' outputs
+    // written; the scalar kernel the caller then runs writes them all.)
+    let mut base = [0i32; GROUP];
+    let mut acc = [0i32; GROUP];
+    let mut short = [0i8; x86::HALF];
+    if let Some(s) = short.get_mut(..k) {
+        s.copy_from_slice(input);
+    }
+    for (g, (rows, dst)) in w.chunks(GROUP * k).zip(out.chunks_mut(GROUP)).enumerate() {
+        let c0 = g * GROUP;
+        let n = dst.len();
+        let (Some(base), Some(acc)) = (base.get_mut(..n), acc.get_mut(..n)) else {
+            return Err(Error::SizeOverflow);
+        };
+        // SAFETY: `dense_avx2` runs only where the CPU has AVX2 (checked by
+        // `dense_at`); the slices are whole rows.
+        if unsafe { x86::row_sums(rows, k, base) } {
+            return Ok(false);
+        }
+        fold_bias(lin, c0, base, lin.in_zp)?;
+        // SAFETY: as above.
+        unsafe {
+            if k <= x86::HALF {
+                x86::dot_short_rows(&short, rows, k, acc);
             } else {
-                block::<1>(lin, input, w, o0, out)
+                x86::dot_rows(input, rows, k, acc);
             }
-        }?;
-    }
-    Ok(())
-}
-
-/// The weights (`input.len() x outputs`) and the outputs the SIMD paths
-/// read and write, checked once up front.
-#[cfg(target_arch = "x86_64")]
-fn simd_slices<'a, 'o>(
-    lin: &QLinear<'a>,
-    input: &[i8],
-    outputs: usize,
-    out: &'o mut [i8],
-) -> Result<(&'a [u8], &'o mut [i8])> {
-    let needed = input
-        .len()
-        .checked_mul(outputs)
-        .ok_or(Error::SizeOverflow)?;
-    let w = lin.weight.get(..needed).ok_or(Error::KernelLength {
-        what: "int8 dense weight",
-    })?;
-    let out = out.get_mut(..outputs).ok_or(Error::KernelLength {
-        what: "int8 dense output",
-    })?;
-    Ok((w, out))
-}
-
-/// [`dense`] with VNNI sums ([`super::x86_vnni::dense_block`]: 32
-/// outputs per pass over the inputs), `sum_i w[i] * (x[i] - zp) = sum_i
-/// w[i] * (x[i] + 128) - (128 + zp) * sum_i w[i]` (modulo 2^32), then the
-/// bias and the requantisation per output as in [`dense`]. Only with an
-/// encoding `enc` the CPU has; any weight and zero point.
-#[cfg(target_arch = "x86_64")]
-fn dense_vnni(
-    enc: super::x86_vnni::Vnni,
-    lin: &QLinear<'_>,
-    input: &[i8],
-    outputs: usize,
-    out: &mut [i8],
-) -> Result<()> {
-    use super::x86_vnni::{DENSE_OUTPUTS, dense_block};
-    let (w, out) = simd_slices(lin, input, outputs, out)?;
-    let offset = lin.in_zp.wrapping_add(128);
-    for (block, dst) in out.chunks_mut(DENSE_OUTPUTS).enumerate() {
-        let o0 = block * DENSE_OUTPUTS;
-        // SAFETY: `dense_at` calls this only with an encoding the CPU has.
-        let (products, sums) = unsafe { dense_block(enc, input, w, outputs, o0) };
-        let mut v = [0i32; DENSE_OUTPUTS];
-        for (j, ((v, &p), &s)) in v
-            .iter_mut()
-            .zip(&products)
-            .zip(&sums)
-            .enumerate()
-            .take(dst.len())
-        {
-            let b = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
-                what: "int8 dense bias",
-            })?;
-            let r = super::requant::params(lin, o0 + j)?;
-            let acc = b.wrapping_add(p).wrapping_sub(offset.wrapping_mul(s));
-            *v = super::requant::rescale(acc, r, lin.out_zp);
         }
-        for (o, &v) in dst.iter_mut().zip(&v) {
-            *o = super::requant::clamp_int8(v);
+        for (j, ((o, &b), &a)) in dst.iter_mut().zip(&*base).zip(&*acc).enumerate() {
+            let r = params(lin, c0 + j)?;
+            *o = clamp_int8(rescale(b.wrapping_add(a), r, lin.out_zp));
         }
     }
-    Ok(())
-}
-
-/// Outputs `o0..` (up to `16 V` of them) of [`dense_avx2`]; returns how
-/// many.
-///
-/// # Safety
-/// The CPU must support AVX2 and `lin.in_zp` must be an int8.
-#[cfg(target_arch = "x86_64")]
-unsafe fn block<const V: usize>(
-    lin: &QLinear<'_>,
-    input: &[i8],
-    w: &[u8],
-    o0: usize,
-    out: &mut [i8],
-) -> Result<usize> {
-    let outputs = out.len();
-    // SAFETY: the caller's.
-    let acc = unsafe { super::x86::dense_block::<V>(input, lin.in_zp, w, outputs, o0) };
-    let n = (V * super::x86::DENSE_LANES).min(outputs.saturating_sub(o0));
-    let dst = out.get_mut(o0..o0 + n).ok_or(Error::KernelLength {
-        what: "int8 dense output",
-    })?;
-    let mut v = [[0i32; super::x86::DENSE_LANES]; V];
-    for (j, (v, &a)) in v
-        .as_flattened_mut()
-        .iter_mut()
-        .zip(acc.as_flattened())
-        .take(n)
-        .enumerate()
-    {
-        let b = lin.bias.get(o0 + j).ok_or(Error::KernelLength {
-            what: "int8 dense bias",
-        })?;
-        let r = super::requant::params(lin, o0 + j)?;
-        *v = super::requant::rescale(b.wrapping_add(a), r, lin.out_zp);
-    }
-    for (o, &v) in dst.iter_mut().zip(v.as_flattened()) {
-        *o = super::requant::clamp_int8(v);
-    }
-    Ok(n)
+    Ok(true)
 }
 
 #[cfg(test)]
@@ -337,18 +289,31 @@ mod tests {
     /// that result.
     fn at_every_level(lin: &QLinear<'_>, x: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
         testing::at_every_level(out, |level, out| {
-            dense_at(level, lin, x, outputs, out, Fused::Floor(i8::MIN))
+            dense_at(
+                level,
+                DenseLayout::OutIn,
+                lin,
+                x,
+                outputs,
+                out,
+                Fused::Floor(i8::MIN),
+            )
         })
     }
 
     /// The product written out: an exact accumulator per output, then the
-    /// oracle.
-    fn reference(f: &Fixture, in_zp: i32, out_zp: i32, x: &[i8], out: &mut [i8]) {
-        let outputs = out.len();
+    /// oracle; weight `(j, i)` is at `index(j, i)`.
+    fn reference(
+        f: &Fixture,
+        (in_zp, out_zp): (i32, i32),
+        x: &[i8],
+        out: &mut [i8],
+        index: impl Fn(usize, usize) -> usize,
+    ) {
         for (j, o) in out.iter_mut().enumerate() {
             let mut acc = f.bias(j);
             for (i, &xi) in x.iter().enumerate() {
-                acc += f.weight(i * outputs + j) * (i64::from(xi) - i64::from(in_zp));
+                acc += f.weight(index(j, i)) * (i64::from(xi) - i64::from(in_zp));
             }
             *o = oracle(acc, f.requant(j), out_zp);
         }
@@ -356,7 +321,7 @@ mod tests {
 
     fn check(inputs: usize, outputs: usize, in_zp: i32, out_zp: i32, scale: f64, seed: u32) {
         let mut g = Int8s::new(seed);
-        let weights: [i8; 4096] = core::array::from_fn(|_| g.weight());
+        let weights: [i8; 8192] = core::array::from_fn(|_| g.weight());
         let bias: [i32; 64] = core::array::from_fn(|j| (j as i32 % 7 - 3) * 1_531);
         let scales: [f64; 64] = core::array::from_fn(|j| scale * (1.0 + j as f64 / 64.0));
         let f = Fixture::new(
@@ -368,20 +333,41 @@ mod tests {
         );
         let x: [i8; 128] = core::array::from_fn(|_| g.int8());
         let x = &x[..inputs];
+        let zps = (in_zp, out_zp);
         let (mut got, mut want) = ([0i8; 64], [0i8; 64]);
         at_every_level(&f.lin(), x, outputs, &mut got[..outputs]).unwrap();
-        reference(&f, in_zp, out_zp, x, &mut want[..outputs]);
+        reference(&f, zps, x, &mut want[..outputs], |j, i| j * inputs + i);
         assert_eq!(
             got[..outputs],
             want[..outputs],
             "{inputs} x {outputs}, zp {in_zp}/{out_zp}"
         );
+        // The same bytes read as `[in, out]` (format version 2's layout).
+        let act = Fused::Floor(i8::MIN);
+        dense_in_out(&f.lin(), x, outputs, &mut got[..outputs], act).unwrap();
+        reference(&f, zps, x, &mut want[..outputs], |j, i| i * outputs + j);
+        assert_eq!(
+            got[..outputs],
+            want[..outputs],
+            "[in, out] {inputs} x {outputs}"
+        );
     }
 
     #[test]
     fn matches_the_reference_across_block_boundaries() {
-        // Fewer than, exactly, and more than one block of 16 outputs.
-        for (inputs, outputs) in [(1, 1), (7, 5), (20, 16), (33, 17), (64, 40), (100, 33)] {
+        // Fewer than, exactly, and more than one block of 16 outputs; inputs
+        // of whole words and not, at most 16 (AVX2's short rows) and more;
+        // odd and even output counts (the DSP path's pairs).
+        for (inputs, outputs) in [
+            (1, 1),
+            (7, 5),
+            (16, 3),
+            (20, 16),
+            (33, 17),
+            (64, 40),
+            (100, 33),
+            (128, 64),
+        ] {
             check(inputs, outputs, 0, 0, 0.003, inputs as u32);
             check(inputs, outputs, -128, 127, 0.002, outputs as u32);
             check(inputs, outputs, 45, -60, 0.004, 99);
@@ -391,7 +377,7 @@ mod tests {
     #[test]
     fn saturates_at_both_ends_of_int8() {
         check(50, 20, 3, 0, 0.5, 10);
-        let f = Fixture::new(&[127, -127, 127, -127], &[0, 0], &[1.0, 1.0], -128, 0);
+        let f = Fixture::new(&[127, 127, -127, -127], &[0, 0], &[1.0, 1.0], -128, 0);
         let mut out = [0i8; 2];
         // Inputs [127, 127] - (-128) = 255 each: 255 * 127 * 2 and -255 * 127 * 2.
         at_every_level(&f.lin(), &[127, 127], 2, &mut out).unwrap();
@@ -400,15 +386,19 @@ mod tests {
 
     #[test]
     fn by_hand() {
-        // W = [[1, 2, 3], [4, 5, 6]] ([in=2, out=3]), b = [1, -1, 0], x = [1, -2],
+        // W = [[1, 4], [2, 5], [3, 6]] ([out=3, in=2]), b = [1, -1, 0], x = [1, -2],
         // scale 1, zero points 0: y = [1 - 8 + 1, 2 - 10 - 1, 3 - 12] = [-6, -9, -9].
-        let f = Fixture::new(&[1, 2, 3, 4, 5, 6], &[1, -1, 0], &[1.0; 3], 0, 0);
+        let f = Fixture::new(&[1, 4, 2, 5, 3, 6], &[1, -1, 0], &[1.0; 3], 0, 0);
         let mut out = [0i8; 3];
         at_every_level(&f.lin(), &[1, -2], 3, &mut out).unwrap();
         assert_eq!(out, [-6, -9, -9]);
         // The input zero point shifts x: x - 1 = [0, -3] -> [1 - 12, -1 - 15, 0 - 18].
-        let f = Fixture::new(&[1, 2, 3, 4, 5, 6], &[1, -1, 0], &[1.0; 3], 1, 0);
+        let f = Fixture::new(&[1, 4, 2, 5, 3, 6], &[1, -1, 0], &[1.0; 3], 1, 0);
         at_every_level(&f.lin(), &[1, -2], 3, &mut out).unwrap();
+        assert_eq!(out, [-11, -16, -18]);
+        // Version 2's `[in, out]` bytes of the same W give the same outputs.
+        let f = Fixture::new(&[1, 2, 3, 4, 5, 6], &[1, -1, 0], &[1.0; 3], 1, 0);
+        dense_in_out(&f.lin(), &[1, -2], 3, &mut out, Fused::Floor(i8::MIN)).unwrap();
         assert_eq!(out, [-11, -16, -18]);
     }
 

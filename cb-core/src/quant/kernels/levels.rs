@@ -18,7 +18,7 @@ use super::dense::{dense, dense_at};
 use crate::blob::Requant;
 use crate::kernels::conv2d::Conv2dShape;
 use crate::quant::fixed::quantize_multiplier;
-use crate::quant::linear::{I32Le, QLinear};
+use crate::quant::linear::{DenseLayout, I32Le, QLinear};
 use rand::{Rng, SeedableRng, rngs::StdRng};
 use std::format;
 use std::string::String;
@@ -209,7 +209,16 @@ fn check_dense(inputs: usize, outputs: usize, l: &Layer, x: &[i8], what: &str) {
             (Fused::Table(&table), &leaky, "leaky table"),
         ] {
             let mut got = vec![0x55i8; outputs];
-            dense_at(level, &l.lin(), x, outputs, &mut got, act).unwrap();
+            dense_at(
+                level,
+                DenseLayout::OutIn,
+                &l.lin(),
+                x,
+                outputs,
+                &mut got,
+                act,
+            )
+            .unwrap();
             assert_eq!(
                 &got,
                 want,
@@ -287,10 +296,12 @@ fn zero_points_outside_int8_and_minus_128_weights_match() {
         let (inputs, outputs) = (37 + case, 70);
         let mut d = layer(&mut rng, inputs * outputs, outputs, true);
         d.in_zp = zp;
-        // -128 weights in the last input rows (the VNNI path's tail).
+        // -128 weights in the last output's row (the AVX2 path finds them
+        // after writing the other groups' outputs, then runs the scalar
+        // kernel).
         let last = d.weight.len() - 1;
         d.weight[last] = 0x80;
-        d.weight[last - outputs] = 0x80;
+        d.weight[last - 1] = 0x80;
         let x = int8s(&mut rng, inputs, -128);
         check_dense(inputs, outputs, &d, &x, &format!("zp {zp}"));
     }

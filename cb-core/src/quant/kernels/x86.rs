@@ -26,11 +26,8 @@
 //!   of the patch and add nothing. The input zero point is not in these
 //!   sums: the caller subtracts `zp * sum(w)` ([`row_sums`]) once per
 //!   channel.
-//! - dense ([`dense_block`]): the weights are sign-extended to int16 and
-//!   multiplied by `x - zp` (in -255..=255 for an int8 zero point) with
-//!   `_mm256_madd_epi16`, whose other operand is zero in every second lane:
-//!   one exact product per int32 lane, even outputs in one register and odd
-//!   outputs in another.
+//!   A dense layer (weights `[out, in]`) runs the same rows, its input as
+//!   the patch.
 //!
 //! Every function here is `unsafe` only because it must not be called on a
 //! CPU without AVX2; the loads read whole fixed-size arrays.
@@ -38,11 +35,10 @@
 use core::arch::x86_64::{
     __m128i, __m256i, _mm_add_epi32, _mm_and_si128, _mm_cmpgt_epi8, _mm_loadu_si128, _mm_set1_epi8,
     _mm_setr_epi8, _mm_setzero_si128, _mm_storeu_si128, _mm256_abs_epi8, _mm256_add_epi32,
-    _mm256_castsi256_si128, _mm256_cmpeq_epi8, _mm256_cvtepi8_epi16, _mm256_extracti128_si256,
-    _mm256_hadd_epi32, _mm256_loadu_si256, _mm256_madd_epi16, _mm256_maddubs_epi16,
-    _mm256_movemask_epi8, _mm256_or_si256, _mm256_permute2x128_si256, _mm256_set_m128i,
-    _mm256_set1_epi8, _mm256_set1_epi16, _mm256_set1_epi32, _mm256_setzero_si256, _mm256_sign_epi8,
-    _mm256_slli_epi32, _mm256_storeu_si256,
+    _mm256_castsi256_si128, _mm256_cmpeq_epi8, _mm256_extracti128_si256, _mm256_hadd_epi32,
+    _mm256_loadu_si256, _mm256_madd_epi16, _mm256_maddubs_epi16, _mm256_movemask_epi8,
+    _mm256_or_si256, _mm256_permute2x128_si256, _mm256_set_m128i, _mm256_set1_epi8,
+    _mm256_set1_epi16, _mm256_setzero_si256, _mm256_sign_epi8, _mm256_storeu_si256,
 };
 
 /// Bytes per register.
@@ -397,64 +393,4 @@ pub(super) unsafe fn row_sums(rows: &[u8], k: usize, sums: &mut [i32]) -> bool {
         *s = sum1(acc);
     }
     _mm256_movemask_epi8(seen) != 0
-}
-
-/// Outputs per 16-byte weight load.
-pub(super) const DENSE_LANES: usize = 16;
-
-/// `acc[v][j] = sum_i w[i * outputs + o0 + 16 v + j] * (x[i] - zp)` (modulo
-/// 2^32) for `v < V`, `j < 16`: `16 V` outputs of a dense layer from `o0`
-/// on, every input row streaming past.
-///
-/// Lanes past the end of a row read the next row's weights (whatever they
-/// are: the caller ignores those outputs), or zeros past the end of `w`.
-/// `zp` must be an int8 zero point (so `x - zp` fits in int16 with room for
-/// the products).
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[target_feature(enable = "avx2")]
-pub(super) unsafe fn dense_block<const V: usize>(
-    x: &[i8],
-    zp: i32,
-    w: &[u8],
-    outputs: usize,
-    o0: usize,
-) -> [[i32; DENSE_LANES]; V] {
-    let mut even = [_mm256_setzero_si256(); V];
-    let mut odd = [_mm256_setzero_si256(); V];
-    for (i, &xi) in x.iter().enumerate() {
-        // x - zp in -255..=255, in the low int16 of each int32 lane.
-        let d = (i32::from(xi) - zp) & 0xffff;
-        let lo = _mm256_set1_epi32(d);
-        let hi = _mm256_slli_epi32::<16>(lo);
-        let start = i * outputs + o0;
-        let buf: [[u8; DENSE_LANES]; V];
-        let chunks: &[[u8; DENSE_LANES]] = match w.get(start..start + DENSE_LANES * V) {
-            Some(row) => row.as_chunks::<DENSE_LANES>().0,
-            None => {
-                // The last rows: zeros past the end of the weights.
-                let tail = w.get(start..).unwrap_or(&[]);
-                let mut b = [[0u8; DENSE_LANES]; V];
-                for (d, &s) in b.as_flattened_mut().iter_mut().zip(tail) {
-                    *d = s;
-                }
-                buf = b;
-                &buf
-            }
-        };
-        for ((e, o), b) in even.iter_mut().zip(odd.iter_mut()).zip(chunks) {
-            let w16 = _mm256_cvtepi8_epi16(load16(b));
-            *e = _mm256_add_epi32(*e, _mm256_madd_epi16(w16, lo));
-            *o = _mm256_add_epi32(*o, _mm256_madd_epi16(w16, hi));
-        }
-    }
-    let mut out = [[0i32; DENSE_LANES]; V];
-    for ((o, e), d) in out.iter_mut().zip(even).zip(odd) {
-        let pairs = o.as_chunks_mut::<2>().0.iter_mut();
-        for (pair, (e, d)) in pairs.zip(store8(e).into_iter().zip(store8(d))) {
-            *pair = [e, d];
-        }
-    }
-    out
 }

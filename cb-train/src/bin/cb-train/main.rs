@@ -16,7 +16,9 @@ use clap::{Parser, Subcommand};
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
-use commands::{bench, data, export, inspect, novelty, novelty_demo, novelty_probe, treasure_hunt};
+use commands::{
+    bench, data, export, inspect, novelty, novelty_demo, novelty_probe, treasure_hunt, upgrade,
+};
 
 #[derive(Parser)]
 #[command(
@@ -47,6 +49,10 @@ enum Command {
     Bench(bench::Args),
     /// Print a blob's architecture and sizes, and check that cb-core loads it.
     Inspect(inspect::Args),
+    /// Rewrite a blob of an older format version as the current one, every
+    /// number kept (a version-2 int8 blob's dense weights are transposed to
+    /// the `[out, in]` layout the fast int8 kernels read).
+    Upgrade(upgrade::Args),
     /// The static novelty experiment of the paper's Section 5.1: Fig. 3, the
     /// Fig. 4 heat maps and Table 1 (SDR) for CB, CB-noKL, RND and SimHash,
     /// and the AUROC on never-seen classes. Finished cells are kept under
@@ -75,6 +81,7 @@ fn main() -> std::process::ExitCode {
         Command::Export(a) => export::run(a),
         Command::Bench(a) => bench::run(a),
         Command::Inspect(a) => inspect::run(a),
+        Command::Upgrade(a) => upgrade::run(a),
         Command::Novelty(a) => novelty::run(a),
         Command::TreasureHunt(a) => treasure_hunt::run(a),
         Command::TreasureHuntBench(a) => treasure_hunt::bench(a),

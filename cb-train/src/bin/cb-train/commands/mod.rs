@@ -9,6 +9,7 @@ pub mod novelty;
 pub mod novelty_demo;
 pub mod novelty_probe;
 pub mod treasure_hunt;
+pub mod upgrade;
 
 use anyhow::Result;
 

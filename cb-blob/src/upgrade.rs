@@ -1,0 +1,170 @@
+//! Rewrite a blob of an older format version as the current one, keeping
+//! every number: cb-core still reads versions 1 and 2, but a version-2 int8
+//! blob (dense weights `[in, out]`) runs its dense layers on the scalar
+//! kernel only; upgraded, they run the SIMD ones, with the same outputs.
+
+use cb_core::blob::{
+    self, Blob, Bytes, FORMAT_VERSION, INT8_OUT_IN_VERSION, MAX_RANK, Precision, TensorRef,
+};
+
+use crate::BlobError;
+
+/// `bytes` (any version cb-core reads) re-encoded at [`FORMAT_VERSION`]:
+/// the same architecture, preprocessing, precision and tensors, with the
+/// dense weights of an int8 blob older than [`INT8_OUT_IN_VERSION`]
+/// transposed from `[in, out]` to `[out, in]`. A current blob comes back
+/// unchanged. The result is checked by cb-core's loader (as f32 or int8)
+/// before it is returned.
+pub fn upgrade(bytes: &[u8]) -> Result<Vec<u8>, BlobError> {
+    let old = blob::decode(bytes)?;
+    if old.version == FORMAT_VERSION {
+        check(bytes, &old.precision)?;
+        return Ok(bytes.to_vec());
+    }
+    let int8 = matches!(old.precision, Precision::Int8(_));
+    // Transposed copies of the int8 dense weights (rank 2: the only rank-2
+    // tensors are dense weights), owned here and borrowed by the new blob.
+    let transposed: Vec<Option<(Vec<u8>, [u32; 2])>> = old
+        .tensors
+        .iter()
+        .map(|t| match t.shape[..] {
+            [inputs, outputs] if int8 && old.version < INT8_OUT_IN_VERSION => {
+                let (n, m) = (inputs as usize, outputs as usize);
+                let data = t.data.0;
+                if data.len() != n * m {
+                    return None;
+                }
+                // Element (o, i) of `[out, in]` is element (i, o) of `[in, out]`.
+                let bytes = (0..n * m).map(|k| data[(k % n) * m + k / n]).collect();
+                Some((bytes, [outputs, inputs]))
+            }
+            _ => None,
+        })
+        .collect();
+    let mut tensors = heapless::Vec::new();
+    for (index, (t, new)) in old.tensors.iter().zip(&transposed).enumerate() {
+        let t = match new {
+            Some((bytes, shape)) => TensorRef {
+                name: t.name,
+                shape: heapless::Vec::<u32, MAX_RANK>::from_slice(shape).map_err(|_| {
+                    BlobError::Tensor {
+                        index,
+                        name: t.name.into(),
+                        reason: "more than 4 dimensions",
+                    }
+                })?,
+                data: Bytes(bytes),
+            },
+            None => t.clone(),
+        };
+        tensors.push(t).map_err(|t| BlobError::Tensor {
+            index,
+            name: t.name.into(),
+            reason: "more tensors than a blob can hold",
+        })?;
+    }
+    let new = Blob {
+        version: FORMAT_VERSION,
+        tensors,
+        ..old.clone()
+    };
+    let mut buf = vec![0u8; blob::encoded_len(&new)?];
+    let n = blob::encode_into(&new, &mut buf)?;
+    buf.truncate(n);
+    check(&buf, &new.precision)?;
+    Ok(buf)
+}
+
+/// cb-core's loader of `precision` on `bytes`.
+fn check(bytes: &[u8], precision: &Precision) -> Result<(), BlobError> {
+    match precision {
+        Precision::F32 => drop(cb_core::Model::from_bytes(bytes)?),
+        Precision::Int8(_) => drop(cb_core::quant::QuantModel::from_bytes(bytes)?),
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::quantise::quantise;
+    use crate::random::{random_blob, random_observation, tiny_compressor};
+
+    /// A version-3 int8 blob of the tiny compressor and its f32 original.
+    fn blobs() -> (Vec<u8>, Vec<u8>) {
+        let f32 = random_blob(tiny_compressor(), 4).unwrap();
+        let calib: Vec<f32> = (0..8).flat_map(|i| random_observation(64, i)).collect();
+        let int8 = quantise(&f32, &calib).unwrap().to_bytes().unwrap();
+        (f32.to_bytes().unwrap(), int8)
+    }
+
+    /// `bytes` re-encoded with version `v`, rank-2 tensors transposed if
+    /// `transpose` (the inverse of an upgrade).
+    fn downgrade(bytes: &[u8], v: u16, transpose: bool) -> Vec<u8> {
+        let b = blob::decode(bytes).unwrap();
+        let owned: Vec<Option<(Vec<u8>, [u32; 2])>> = b
+            .tensors
+            .iter()
+            .map(|t| match t.shape[..] {
+                [out, inp] if transpose => {
+                    let (m, n) = (out as usize, inp as usize);
+                    let d = t.data.0;
+                    let bytes = (0..m * n).map(|k| d[(k % m) * n + k / m]).collect();
+                    Some((bytes, [inp, out]))
+                }
+                _ => None,
+            })
+            .collect();
+        let mut tensors = heapless::Vec::new();
+        for (t, o) in b.tensors.iter().zip(&owned) {
+            let t = match o {
+                Some((bytes, shape)) => TensorRef {
+                    name: t.name,
+                    shape: heapless::Vec::from_slice(shape).unwrap(),
+                    data: Bytes(bytes),
+                },
+                None => t.clone(),
+            };
+            tensors.push(t).unwrap();
+        }
+        let old = Blob {
+            version: v,
+            tensors,
+            ..b.clone()
+        };
+        let mut buf = vec![0u8; blob::encoded_len(&old).unwrap()];
+        let n = blob::encode_into(&old, &mut buf).unwrap();
+        buf.truncate(n);
+        buf
+    }
+
+    #[test]
+    fn a_version_2_int8_blob_upgrades_to_the_quantisers_bytes() {
+        let (_, v3) = blobs();
+        let v2 = downgrade(&v3, 2, true);
+        assert_ne!(v2, v3);
+        assert_eq!(upgrade(&v2).unwrap(), v3);
+        // A current blob is returned as it is.
+        assert_eq!(upgrade(&v3).unwrap(), v3);
+    }
+
+    #[test]
+    fn an_older_f32_blob_keeps_its_tensors() {
+        let (f32, _) = blobs();
+        let v2 = downgrade(&f32, 2, false);
+        assert_ne!(v2, f32);
+        assert_eq!(upgrade(&v2).unwrap(), f32);
+    }
+
+    #[test]
+    fn a_broken_blob_is_an_error() {
+        let (_, v3) = blobs();
+        let mut v2 = downgrade(&v3, 2, true);
+        let last = v2.len() - 1;
+        v2[last] ^= 1;
+        assert!(matches!(
+            upgrade(&v2),
+            Err(BlobError::Core(cb_core::Error::ChecksumMismatch { .. }))
+        ));
+    }
+}

@@ -1,0 +1,143 @@
+//! int8 blobs store the weights of dense layers and heads `[out, in]` from
+//! format version 3 (`INT8_OUT_IN_VERSION`); a version-2 int8 blob, whose
+//! dense weights are `[in, out]`, still loads. Here each model is written
+//! both ways, from the same quantisation, and the two must give the same
+//! head outputs, bit for bit, at every kernel level.
+
+use cb_blob::quantise::quantise;
+use cb_blob::random::{random_blob, random_observation, small_compressor, tiny_compressor};
+use cb_core::blob::{
+    Architecture, Blob, Bytes, INT8_OUT_IN_VERSION, Layer, TensorRef, decode, encode_into,
+    encoded_len,
+};
+use cb_core::quant::{QuantModel, QuantOutputs};
+use cb_core::simd;
+use rand::{Rng, SeedableRng, rngs::StdRng};
+
+/// The tiny compressor with its dense layer widened to `out` outputs.
+fn wide_dense(out: u32) -> Architecture {
+    let mut arch = tiny_compressor();
+    for layer in arch.layers.iter_mut() {
+        if let Layer::Dense { out: o } = layer {
+            *o = out;
+        }
+    }
+    arch
+}
+
+/// The version-2 form of the version-3 int8 blob `v3`: every rank-2 weight
+/// transposed back to `[in, out]`, the version field 2, the rest as it is.
+fn as_version_2(v3: &[u8]) -> Vec<u8> {
+    let blob = decode(v3).unwrap();
+    assert_eq!(blob.version, INT8_OUT_IN_VERSION);
+    let transposed: Vec<Option<(Vec<u8>, [u32; 2])>> = blob
+        .tensors
+        .iter()
+        .map(|t| match t.shape[..] {
+            [out, inp] if t.name.ends_with(".weight") => {
+                let (out, inp) = (out as usize, inp as usize);
+                let d = t.data.0;
+                let bytes = (0..out * inp)
+                    .map(|k| d[(k % out) * inp + k / out])
+                    .collect();
+                Some((bytes, [inp as u32, out as u32]))
+            }
+            _ => None,
+        })
+        .collect();
+    assert!(transposed.iter().any(Option::is_some), "no dense weight");
+    let mut tensors = heapless::Vec::new();
+    for (t, new) in blob.tensors.iter().zip(&transposed) {
+        let t = match new {
+            Some((bytes, shape)) => TensorRef {
+                name: t.name,
+                shape: heapless::Vec::from_slice(shape).unwrap(),
+                data: Bytes(bytes),
+            },
+            None => t.clone(),
+        };
+        tensors.push(t).unwrap();
+    }
+    let v2 = Blob {
+        version: 2,
+        tensors,
+        ..blob.clone()
+    };
+    let mut buf = vec![0u8; encoded_len(&v2).unwrap()];
+    let n = encode_into(&v2, &mut buf).unwrap();
+    buf.truncate(n);
+    buf
+}
+
+/// Every head's int8 bytes.
+fn heads(out: &QuantOutputs<'_>) -> Vec<Vec<i8>> {
+    [&out.mu, &out.sigma_pre, &out.policy_logits, &out.values]
+        .into_iter()
+        .flatten()
+        .map(|t| t.q.to_vec())
+        .collect()
+}
+
+#[test]
+fn a_version_2_int8_blob_gives_the_version_3_outputs() {
+    let mut rng = StdRng::seed_from_u64(3);
+    // Heads only after convolutions (small); a dense trunk layer of 8 and of
+    // 300 outputs (the latter fuses its leaky ReLU) before the heads.
+    for (seed, arch) in [
+        (1u64, small_compressor()),
+        (2, tiny_compressor()),
+        (3, wide_dense(300)),
+    ] {
+        let blob = random_blob(arch.clone(), seed).unwrap();
+        let len = {
+            let a = &arch.input;
+            usize::from(a.channels) * usize::from(a.height) * usize::from(a.width)
+        };
+        let calib: Vec<f32> = (0..16)
+            .flat_map(|i| random_observation(len, 100 * seed + i))
+            .collect();
+        let v3 = quantise(&blob, &calib).unwrap().to_bytes().unwrap();
+        let v2 = as_version_2(&v3);
+        assert_ne!(v2, v3);
+        let (m3, m2) = (
+            QuantModel::from_bytes(&v3).unwrap(),
+            QuantModel::from_bytes(&v2).unwrap(),
+        );
+        for _ in 0..4 {
+            let raw: Vec<i8> = (0..len).map(|_| rng.random()).collect();
+            for level in simd::supported() {
+                let mut s3 = vec![0x55i8; m3.scratch_len()];
+                let mut s2 = vec![-0x33i8; m2.scratch_len()];
+                let a = heads(&m3.infer_quantised_at(level, &raw, &mut s3).unwrap());
+                let b = heads(&m2.infer_quantised_at(level, &raw, &mut s2).unwrap());
+                assert_eq!(a.len(), 2);
+                assert_eq!(a, b, "{} on {:?}", level.name(), arch.layers);
+            }
+        }
+    }
+}
+
+#[test]
+fn a_version_2_int8_blob_with_version_3_shapes_is_rejected() {
+    // The layouts are told apart by the version alone, so a version-2 blob
+    // whose dense weights carry the `[out, in]` shape of version 3 fails
+    // the shape check (unless the layer is square) instead of running on
+    // transposed weights.
+    let arch = tiny_compressor();
+    let blob = random_blob(arch.clone(), 9).unwrap();
+    let len = {
+        let a = &arch.input;
+        usize::from(a.channels) * usize::from(a.height) * usize::from(a.width)
+    };
+    let calib = random_observation(len, 9);
+    let v3 = quantise(&blob, &calib).unwrap().to_bytes().unwrap();
+    let mut decoded = decode(&v3).unwrap();
+    decoded.version = 2;
+    let mut buf = vec![0u8; encoded_len(&decoded).unwrap()];
+    let n = encode_into(&decoded, &mut buf).unwrap();
+    let e = QuantModel::from_bytes(&buf[..n]).unwrap_err();
+    assert!(
+        matches!(e, cb_core::Error::TensorShape { .. }),
+        "{e:?} ({e})"
+    );
+}
