@@ -2,7 +2,8 @@
 //!
 //! Weights `[out, in]` (int8 blobs from format version 3, TFLite's layout):
 //! a dense layer is then a convolution at one position whose patch is the
-//! whole input, and [`dense_at`] runs the convolution's dot products:
+//! whole input, and [`dense_at`] runs dot products of the input with weight
+//! rows, as the convolution does: the VNNI rows of [`super::x86_vnni`] or
 //! [`super::x86`]'s AVX2 rows where the level asks for them and the CPU has
 //! them, and with the `dsp` feature on ARM the SXTB16 / SMLAD pairs of
 //! [`super::arm`] (the firmware's), with the same int32 accumulators as the
@@ -136,6 +137,13 @@ pub(crate) fn dense_at(
         return Ok(());
     }
     #[cfg(target_arch = "x86_64")]
+    if let Some(enc) = crate::simd::vnni(level)
+        && dense_vnni(enc, lin, input, outputs, out)?
+    {
+        act.apply(out.get_mut(..outputs).ok_or(OUTPUT)?);
+        return Ok(());
+    }
+    #[cfg(target_arch = "x86_64")]
     if crate::simd::avx2(level) && dense_avx2(lin, input, outputs, out)? {
         act.apply(out.get_mut(..outputs).ok_or(OUTPUT)?);
         return Ok(());
@@ -220,6 +228,82 @@ fn dense_dsp(
     let last = rows.remainder();
     if !last.is_empty() {
         emit(outputs - 1, last, arm::dot(last, xq))?;
+    }
+    Ok(true)
+}
+
+/// Inputs the VNNI path copies to unsigned bytes on the stack (4 KiB); a
+/// longer input runs the AVX2 rows.
+#[cfg(target_arch = "x86_64")]
+const VNNI_INPUTS: usize = 4096;
+
+/// [`dense`] with VNNI sums ([`super::x86_vnni::dot_rows`]: four rows at a
+/// time against the input offset to unsigned bytes, `u = x + 128`, each
+/// row's weight sum beside it), `sum_i w[i] (x[i] - zp) = sum_i w[i] u[i] -
+/// (128 + zp) sum_i w[i]` (modulo 2^32) over the whole 32-byte chunks of the
+/// input, the last `inputs mod 32` inputs one by one, then the bias and the
+/// scalar rescale per output. Any weight and zero point. `Ok(false)`,
+/// writing nothing, for no inputs or more than [`VNNI_INPUTS`]. Only with
+/// an encoding `enc` the CPU has.
+#[cfg(target_arch = "x86_64")]
+fn dense_vnni(
+    enc: super::x86_vnni::Vnni,
+    lin: &QLinear<'_>,
+    input: &[i8],
+    outputs: usize,
+    out: &mut [i8],
+) -> Result<bool> {
+    use super::requant::{clamp_int8, params, rescale};
+    use super::x86_vnni::{BLOCK, LANES, dot_rows};
+    let k = input.len();
+    if k == 0 || k > VNNI_INPUTS {
+        return Ok(false);
+    }
+    let (w, out) = checked(lin, k, outputs, out)?;
+    let whole = k - k % LANES;
+    let mut buf = [0u8; VNNI_INPUTS];
+    let u = buf.get_mut(..whole).ok_or(Error::SizeOverflow)?;
+    for (d, &x) in u.iter_mut().zip(input) {
+        *d = (x as u8) ^ 0x80;
+    }
+    let u = &*u;
+    let offset = lin.in_zp.wrapping_add(128);
+    let rest = input.get(whole..).unwrap_or(&[]);
+    for (g, (rows, dst)) in w.chunks(BLOCK * k).zip(out.chunks_mut(BLOCK)).enumerate() {
+        // A last group of fewer than four rows repeats its first row in the
+        // missing slots (their sums are not used).
+        let mut it = rows.chunks_exact(k);
+        let first = it.next().unwrap_or(&[]);
+        let four = [
+            first,
+            it.next().unwrap_or(first),
+            it.next().unwrap_or(first),
+            it.next().unwrap_or(first),
+        ];
+        // SAFETY: `dense_at` calls this only with an encoding the CPU has.
+        let (products, sums) = unsafe { dot_rows(enc, u, four) };
+        for (j, (o, row)) in dst.iter_mut().zip(four).enumerate() {
+            let c = g * BLOCK + j;
+            let (Some(&p), Some(&s)) = (products.get(j), sums.get(j)) else {
+                return Err(Error::SizeOverflow);
+            };
+            let tail = row
+                .get(whole..)
+                .unwrap_or(&[])
+                .iter()
+                .zip(rest)
+                .fold(0i32, |a, (&w, &x)| {
+                    a.wrapping_add(i32::from(w as i8) * (i32::from(x) - lin.in_zp))
+                });
+            let acc = lin
+                .bias
+                .get(c)
+                .ok_or(BIAS)?
+                .wrapping_add(p)
+                .wrapping_sub(offset.wrapping_mul(s))
+                .wrapping_add(tail);
+            *o = clamp_int8(rescale(acc, params(lin, c)?, lin.out_zp));
+        }
     }
     Ok(true)
 }
