@@ -9,6 +9,16 @@ use cb_core::blob::{
 
 use crate::BlobError;
 
+/// The `cols x rows` transpose of a row-major `rows x cols` matrix of
+/// one-byte elements: element `(c, r)` of the result is `data[r * cols +
+/// c]`. `data` must hold `rows * cols` bytes (the rest is ignored, a short
+/// one gives a short result).
+pub fn transposed(data: &[u8], rows: usize, cols: usize) -> Vec<u8> {
+    (0..cols)
+        .flat_map(|c| (0..rows).filter_map(move |r| data.get(r * cols + c).copied()))
+        .collect()
+}
+
 /// `bytes` (any version cb-core reads) re-encoded at [`FORMAT_VERSION`]:
 /// the same architecture, preprocessing, precision and tensors, with the
 /// dense weights of an int8 blob older than [`INT8_OUT_IN_VERSION`]
@@ -22,27 +32,30 @@ pub fn upgrade(bytes: &[u8]) -> Result<Vec<u8>, BlobError> {
         return Ok(bytes.to_vec());
     }
     let int8 = matches!(old.precision, Precision::Int8(_));
-    // Transposed copies of the int8 dense weights (rank 2: the only rank-2
-    // tensors are dense weights), owned here and borrowed by the new blob.
-    let transposed: Vec<Option<(Vec<u8>, [u32; 2])>> = old
-        .tensors
-        .iter()
-        .map(|t| match t.shape[..] {
-            [inputs, outputs] if int8 && old.version < INT8_OUT_IN_VERSION => {
+    // Transposed copies of the int8 dense weights (the rank-2 `.weight`
+    // slots: dense layers' and heads'), owned here and borrowed by the new
+    // blob.
+    let mut copies: Vec<Option<(Vec<u8>, [u32; 2])>> = Vec::new();
+    for (index, t) in old.tensors.iter().enumerate() {
+        copies.push(match t.shape[..] {
+            [inputs, outputs]
+                if int8 && old.version < INT8_OUT_IN_VERSION && t.name.ends_with(".weight") =>
+            {
                 let (n, m) = (inputs as usize, outputs as usize);
-                let data = t.data.0;
-                if data.len() != n * m {
-                    return None;
+                if Some(t.data.0.len()) != n.checked_mul(m) {
+                    return Err(BlobError::Tensor {
+                        index,
+                        name: t.name.into(),
+                        reason: "an int8 dense weight's length is not its shape's",
+                    });
                 }
-                // Element (o, i) of `[out, in]` is element (i, o) of `[in, out]`.
-                let bytes = (0..n * m).map(|k| data[(k % n) * m + k / n]).collect();
-                Some((bytes, [outputs, inputs]))
+                Some((transposed(t.data.0, n, m), [outputs, inputs]))
             }
             _ => None,
-        })
-        .collect();
+        });
+    }
     let mut tensors = heapless::Vec::new();
-    for (index, (t, new)) in old.tensors.iter().zip(&transposed).enumerate() {
+    for (index, (t, new)) in old.tensors.iter().zip(&copies).enumerate() {
         let t = match new {
             Some((bytes, shape)) => TensorRef {
                 name: t.name,
@@ -107,9 +120,7 @@ mod tests {
             .iter()
             .map(|t| match t.shape[..] {
                 [out, inp] if transpose => {
-                    let (m, n) = (out as usize, inp as usize);
-                    let d = t.data.0;
-                    let bytes = (0..m * n).map(|k| d[(k % m) * n + k / m]).collect();
+                    let bytes = transposed(t.data.0, out as usize, inp as usize);
                     Some((bytes, [inp, out]))
                 }
                 _ => None,
@@ -154,6 +165,14 @@ mod tests {
         let v2 = downgrade(&f32, 2, false);
         assert_ne!(v2, f32);
         assert_eq!(upgrade(&v2).unwrap(), f32);
+    }
+
+    #[test]
+    fn transposing_twice_gives_the_matrix_back() {
+        let m: Vec<u8> = (0..12).collect();
+        let t = transposed(&m, 3, 4);
+        assert_eq!(t, [0, 4, 8, 1, 5, 9, 2, 6, 10, 3, 7, 11]);
+        assert_eq!(transposed(&t, 4, 3), m);
     }
 
     #[test]

@@ -10,7 +10,8 @@ use crate::error::{Error, Result, TensorSlot};
 pub struct SlotSpec {
     /// Which tensor (its [`core::fmt::Display`] is the name in the blob).
     pub slot: TensorSlot,
-    /// Its dimensions, outermost first, in burn's layout.
+    /// Its dimensions, outermost first, in burn's layout (an f32 blob's;
+    /// an int8 blob from format version 3 stores dense weights `[out, in]`).
     pub shape: heapless::Vec<usize, MAX_RANK>,
 }
 
@@ -29,7 +30,7 @@ pub(crate) fn tensor_count(arch: &Architecture) -> usize {
 }
 
 /// The tensor slots `arch` needs, in blob order, with their shapes: what a
-/// writer must supply. Errors as [`crate::Model::from_bytes`] would on an
+/// writer of an f32 blob must supply. Errors as [`crate::Model::from_bytes`] would on an
 /// architecture that cannot run.
 pub fn tensor_slots(arch: &Architecture) -> Result<heapless::Vec<SlotSpec, MAX_TENSORS>> {
     let walked = arch_walk::walk(arch)?;

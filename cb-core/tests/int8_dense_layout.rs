@@ -6,6 +6,7 @@
 
 use cb_blob::quantise::quantise;
 use cb_blob::random::{random_blob, random_observation, small_compressor, tiny_compressor};
+use cb_blob::upgrade::{transposed, upgrade};
 use cb_core::blob::{
     Architecture, Blob, Bytes, INT8_OUT_IN_VERSION, Layer, TensorRef, decode, encode_into,
     encoded_len,
@@ -35,12 +36,7 @@ fn as_version_2(v3: &[u8]) -> Vec<u8> {
         .iter()
         .map(|t| match t.shape[..] {
             [out, inp] if t.name.ends_with(".weight") => {
-                let (out, inp) = (out as usize, inp as usize);
-                let d = t.data.0;
-                let bytes = (0..out * inp)
-                    .map(|k| d[(k % out) * inp + k / out])
-                    .collect();
-                Some((bytes, [inp as u32, out as u32]))
+                Some((transposed(t.data.0, out as usize, inp as usize), [inp, out]))
             }
             _ => None,
         })
@@ -99,6 +95,7 @@ fn a_version_2_int8_blob_gives_the_version_3_outputs() {
         let v3 = quantise(&blob, &calib).unwrap().to_bytes().unwrap();
         let v2 = as_version_2(&v3);
         assert_ne!(v2, v3);
+        assert_eq!(upgrade(&v2).unwrap(), v3);
         let (m3, m2) = (
             QuantModel::from_bytes(&v3).unwrap(),
             QuantModel::from_bytes(&v2).unwrap(),
@@ -140,4 +137,31 @@ fn a_version_2_int8_blob_with_version_3_shapes_is_rejected() {
         matches!(e, cb_core::Error::TensorShape { .. }),
         "{e:?} ({e})"
     );
+}
+
+#[test]
+fn an_int8_blob_built_with_an_unknown_version_is_rejected() {
+    // `decode` checks the version; a blob built in memory is checked by the
+    // int8 plan, where the version decides the dense layout.
+    let arch = tiny_compressor();
+    let blob = random_blob(arch, 5).unwrap();
+    let calib = random_observation(64, 5);
+    let v3 = quantise(&blob, &calib).unwrap().to_bytes().unwrap();
+    for version in [0u16, 1, cb_core::blob::FORMAT_VERSION + 1] {
+        let mut b = decode(&v3).unwrap();
+        b.version = version;
+        let e = QuantModel::from_blob(b).unwrap_err();
+        match version {
+            // Version 1 has no int8: the layout is `[in, out]` and the
+            // `[out, in]` shapes fail.
+            1 => assert!(matches!(e, cb_core::Error::TensorShape { .. }), "{e:?}"),
+            _ => assert_eq!(
+                e,
+                cb_core::Error::UnsupportedVersion {
+                    found: version,
+                    supported: cb_core::blob::FORMAT_VERSION
+                }
+            ),
+        }
+    }
 }

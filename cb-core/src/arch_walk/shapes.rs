@@ -29,7 +29,9 @@ pub(crate) enum LayerShape {
 }
 
 /// The weight shape of a layer or head and its number of outputs (the length
-/// of its bias), in the blob's (burn's) layout.
+/// of its bias), in burn's layout (f32 blobs, and int8 blobs before format
+/// version 3; [`Weight::out_in`] gives a dense weight's int8 shape from
+/// version 3 on).
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Weight {
     dims: [usize; MAX_RANK],

@@ -41,7 +41,7 @@
 //! | observation std | `input.std` | `[C, H, W]`, all `> 0` | always |
 //! | conv weight | `layers.{i}.weight` | `[out, in, kh, kw]` (burn `Conv2d`) | layer `i` is `Conv2d` |
 //! | conv bias | `layers.{i}.bias` | `[out]` | layer `i` is `Conv2d` |
-//! | dense weight | `layers.{i}.weight` | `[in, out]` (burn `Linear`) | layer `i` is `Dense` |
+//! | dense weight | `layers.{i}.weight` | `[in, out]` (burn `Linear`; int8 from version 3: `[out, in]`) | layer `i` is `Dense` |
 //! | dense bias | `layers.{i}.bias` | `[out]` | layer `i` is `Dense` |
 //! | mu head | `compressor.mu.weight`, `compressor.mu.bias` | `[F, K]`, `[K]` | `latent = Some(K)` |
 //! | sigma head | `compressor.sigma.weight`, `compressor.sigma.bias` | `[F, K]`, `[K]` | `latent = Some(K)` |
@@ -58,7 +58,7 @@
 //! ([`INT8_OUT_IN_VERSION`]) the weights of dense layers and heads are
 //! `[out, in]` (`[K, F]`, `[A, F]`, ...), TFLite's fully-connected layout,
 //! so that each output's weights are contiguous for the int8 dot products
-//! (SMLAD on the Cortex-M4, `maddubs` on x86). A version-2 int8 blob, whose
+//! (SMLAD on the Cortex-M4, `vpdpbusd` or `maddubs` on x86). A version-2 int8 blob, whose
 //! dense weights are `[in, out]`, still loads and runs on the scalar dense
 //! kernel. After each bias come two int32 tensors of
 //! shape `[out]` with the per-channel [`Requant`] of that layer or head:

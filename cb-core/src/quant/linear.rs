@@ -28,7 +28,9 @@ impl<'a> I32Le<'a> {
 /// The int8 arithmetic of one conv or dense layer or head.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct QLinear<'a> {
-    /// int8 weights as bytes, in the f32 layout of the slot.
+    /// int8 weights as bytes: a convolution's `[out, in, kh, kw]`, a dense
+    /// weight `[out, in]` (format version 3 on) or `[in, out]` (version 2;
+    /// see [`DenseLayout`]).
     pub weight: &'a [u8],
     /// One int32 bias per output channel, on the accumulator's scale.
     pub bias: I32Le<'a>,

@@ -5,8 +5,8 @@
 use super::linear::{DenseLayout, I32Le, QLinear};
 use crate::arch_walk::{self, Head, LayerShape, Sizes, Weight};
 use crate::blob::{
-    ActQuant, Activation, Blob, F32Le, INT8_OUT_IN_VERSION, MAX_LAYERS, Precision, QParams,
-    QuantSpec, Requant,
+    ActQuant, Activation, Blob, F32Le, FORMAT_VERSION, INT8_OUT_IN_VERSION, MAX_LAYERS,
+    OLDEST_FORMAT_VERSION, Precision, QParams, QuantSpec, Requant,
 };
 use crate::error::{Error, Owner, Result, TensorSlot};
 use crate::kernels::conv2d::Conv2dShape;
@@ -144,10 +144,17 @@ pub(crate) fn plan<'a>(blob: &Blob<'a>) -> Result<QPlan<'a>> {
     // The whole architecture is walked first, so every structural error comes
     // before any tensor or quantisation error.
     let walked = arch_walk::walk(arch)?;
-    let dense = if blob.version >= INT8_OUT_IN_VERSION {
-        DenseLayout::OutIn
-    } else {
-        DenseLayout::InOut
+    // The version decides the dense layout; a blob built in memory (not
+    // decoded, which checks the version) may carry any number.
+    let dense = match blob.version {
+        v if (INT8_OUT_IN_VERSION..=FORMAT_VERSION).contains(&v) => DenseLayout::OutIn,
+        v if (OLDEST_FORMAT_VERSION..INT8_OUT_IN_VERSION).contains(&v) => DenseLayout::InOut,
+        found => {
+            return Err(Error::UnsupportedVersion {
+                found,
+                supported: FORMAT_VERSION,
+            });
+        }
     };
     // A dense weight's shape in this blob's layout.
     let laid_out = |w: Weight| match dense {

@@ -7,8 +7,8 @@
 //! [`super::x86`]'s AVX2 rows where the level asks for them and the CPU has
 //! them, and with the `dsp` feature on ARM the SXTB16 / SMLAD pairs of
 //! [`super::arm`] (the firmware's), with the same int32 accumulators as the
-//! scalar kernel [`dense`] (the oracle). Weights `[in, out]` (format
-//! version 2) run the scalar [`dense_in_out`].
+//! scalar kernel ([`dense_scalar`]; the tests' oracle). Weights `[in, out]`
+//! (format version 2) run the scalar [`dense_in_out`].
 
 use super::activation::Fused;
 use super::requant::requant;
@@ -44,19 +44,17 @@ fn checked<'a, 'o>(
     Ok((w, out))
 }
 
-/// `out[j] = requant(bias[j] + sum_i w[j][i] * (input[i] - in_zp))` for `j
-/// < outputs`, weights `[out, in]`, with TFLM's wrapping int32 accumulators:
-/// the oracle the tests hold every level to ([`dense_at`] runs its loop
-/// where no faster one applies).
+/// [`dense_scalar`] without an activation: the oracle the tests hold every
+/// level to.
 #[cfg(test)]
 pub(crate) fn dense(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -> Result<()> {
-    dense_from(0, lin, input, outputs, out, Fused::Floor(i8::MIN))
+    dense_scalar(lin, input, outputs, out, Fused::Floor(i8::MIN))
 }
 
-/// [`dense`] for outputs `first..outputs` only, each through the fused
-/// activation `act` (see [`dense_at`]).
-fn dense_from(
-    first: usize,
+/// `out[j] = act(requant(bias[j] + sum_i w[j][i] * (input[i] - in_zp)))`
+/// for `j < outputs`, weights `[out, in]`, with TFLM's wrapping int32
+/// accumulators (the scalar kernel; `act` as in [`dense_at`]).
+fn dense_scalar(
     lin: &QLinear<'_>,
     input: &[i8],
     outputs: usize,
@@ -65,7 +63,7 @@ fn dense_from(
 ) -> Result<()> {
     let k = input.len();
     let (w, out) = checked(lin, k, outputs, out)?;
-    for j in first..outputs {
+    for j in 0..outputs {
         let row = w.get(j * k..(j + 1) * k).ok_or(WEIGHT)?;
         let acc = lin
             .bias
@@ -79,10 +77,10 @@ fn dense_from(
 
 /// Outputs accumulated together by [`dense_in_out`] (one row slice of the
 /// weight per input).
-const BLOCK: usize = 16;
+const IN_OUT_BLOCK: usize = 16;
 
-/// [`dense`] on weights `[in, out]` (int8 blobs of format version 2),
-/// [`BLOCK`] outputs at a time, each through `act`.
+/// [`dense_scalar`] on weights `[in, out]` (int8 blobs of format version
+/// 2), [`IN_OUT_BLOCK`] outputs at a time, each through `act`.
 fn dense_in_out(
     lin: &QLinear<'_>,
     input: &[i8],
@@ -93,8 +91,8 @@ fn dense_in_out(
     let (w, out) = checked(lin, input.len(), outputs, out)?;
     let mut o0 = 0;
     while o0 < outputs {
-        let n = BLOCK.min(outputs - o0);
-        let mut acc = [0i32; BLOCK];
+        let n = IN_OUT_BLOCK.min(outputs - o0);
+        let mut acc = [0i32; IN_OUT_BLOCK];
         for (j, a) in acc.iter_mut().take(n).enumerate() {
             *a = lin.bias.get(o0 + j).ok_or(BIAS)?;
         }
@@ -118,7 +116,7 @@ fn dense_in_out(
 /// loops of `level` (a level this machine does not support runs the scalar
 /// kernel), then the activation `act` on every output: a ReLU or a leaky
 /// ReLU that follows the layer, fused (`Fused::Floor(i8::MIN)` for none).
-/// Bit for bit [`dense`]'s outputs, then the activation's.
+/// Bit for bit [`dense_scalar`]'s outputs, then the activation's.
 pub(crate) fn dense_at(
     level: Level,
     layout: DenseLayout,
@@ -150,7 +148,7 @@ pub(crate) fn dense_at(
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = level;
-    dense_from(0, lin, input, outputs, out, act)
+    dense_scalar(lin, input, outputs, out, act)
 }
 
 /// Expanded input words the DSP path keeps on the stack (2 KiB: 1,024
@@ -163,15 +161,16 @@ const DSP_WORDS: usize = 512;
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 const FEW_WORDS: usize = 64;
 
-/// [`dense`] on SXTB16 / SMLAD, for an ARMv7E-M core (the `dsp` feature):
-/// the input minus its zero point is expanded once to int16 pairs
-/// ([`super::arm::expand`], as a convolution's patch), and each pair of
-/// weight rows is dotted with it in one pass ([`super::arm::dot_pair`]);
-/// the last `inputs mod 4` inputs and an odd last output are added one by
-/// one. Then the scalar requantisation, and `act`, as each output is
-/// written. `Ok(false)`, writing nothing, for a layer it does not take (an
-/// input zero point outside int8, no inputs, or more than `2 DSP_WORDS`
-/// inputs), which the caller runs on the scalar kernel.
+/// [`dense_scalar`] on SXTB16 / SMLAD, for an ARMv7E-M core (the `dsp`
+/// feature): the input minus its zero point is expanded once to int16
+/// pairs ([`super::arm::expand`], as a convolution's patch), and each pair
+/// of weight rows is dotted with it in one pass ([`super::arm::dot_pair`]),
+/// an odd last row alone ([`super::arm::dot`]); the last `inputs mod 4`
+/// inputs are added one by one. Then the scalar requantisation, and `act`,
+/// as each output is written. `Ok(false)`, writing nothing, for a layer it
+/// does not take (an input zero point outside int8, no inputs, or more
+/// than `2 DSP_WORDS` inputs in whole groups of four), which the caller
+/// runs on the scalar kernel.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 fn dense_dsp(
     lin: &QLinear<'_>,
@@ -202,12 +201,7 @@ fn dense_dsp(
     let xq = &*xq;
     let rest = input.get(whole..).unwrap_or(&[]);
     // The inputs past the last whole word, one by one.
-    let tail = |row: &[u8]| {
-        let row = row.get(whole..).unwrap_or(&[]);
-        row.iter().zip(rest).fold(0i32, |a, (&w, &x)| {
-            a.wrapping_add(i32::from(w as i8) * (i32::from(x) - zp))
-        })
-    };
+    let tail = |row: &[u8]| super::conv2d::dot(row.get(whole..).unwrap_or(&[]), rest, zp);
     let mut emit = |j: usize, row: &[u8], sum: i32| -> Result<()> {
         let acc = lin
             .bias
@@ -220,7 +214,7 @@ fn dense_dsp(
     };
     let mut rows = w.chunks_exact(2 * k);
     for (j, two) in rows.by_ref().enumerate() {
-        let (r0, r1) = two.split_at(k);
+        let (r0, r1) = two.split_at_checked(k).ok_or(WEIGHT)?;
         let (d0, d1) = arm::dot_pair(r0, r1, xq);
         emit(2 * j, r0, d0)?;
         emit(2 * j + 1, r1, d1)?;
@@ -237,14 +231,20 @@ fn dense_dsp(
 #[cfg(target_arch = "x86_64")]
 const VNNI_INPUTS: usize = 4096;
 
-/// [`dense`] with VNNI sums ([`super::x86_vnni::dot_rows`]: four rows at a
-/// time against the input offset to unsigned bytes, `u = x + 128`, each
-/// row's weight sum beside it), `sum_i w[i] (x[i] - zp) = sum_i w[i] u[i] -
-/// (128 + zp) sum_i w[i]` (modulo 2^32) over the whole 32-byte chunks of the
-/// input, the last `inputs mod 32` inputs one by one, then the bias and the
-/// scalar rescale per output. Any weight and zero point. `Ok(false)`,
-/// writing nothing, for no inputs or more than [`VNNI_INPUTS`]. Only with
-/// an encoding `enc` the CPU has.
+/// The smaller copy (256 bytes: a head on up to 256 features), zeroed
+/// instead of the larger one where it is enough.
+#[cfg(target_arch = "x86_64")]
+const FEW_VNNI_INPUTS: usize = 256;
+
+/// [`dense_scalar`] with VNNI sums ([`super::x86_vnni::dot_rows`]: four
+/// rows at a time against the input offset to unsigned bytes, `u = x +
+/// 128`, each row's weight sum beside it), `sum_i w[i] (x[i] - zp) = sum_i
+/// w[i] u[i] - (128 + zp) sum_i w[i]` (modulo 2^32) over the whole 32-byte
+/// chunks of the input, the last `inputs mod 32` inputs one by one, then
+/// the bias and the scalar rescale per output. Any weight, and any zero
+/// point the scalar kernel takes. `Ok(false)`, writing nothing, for fewer
+/// than 32 inputs (the AVX2 rows are faster there) or more than
+/// [`VNNI_INPUTS`]. Only with an encoding `enc` the CPU has.
 #[cfg(target_arch = "x86_64")]
 fn dense_vnni(
     enc: super::x86_vnni::Vnni,
@@ -256,12 +256,20 @@ fn dense_vnni(
     use super::requant::{clamp_int8, params, rescale};
     use super::x86_vnni::{BLOCK, LANES, dot_rows};
     let k = input.len();
-    if k == 0 || k > VNNI_INPUTS {
+    if !(LANES..=VNNI_INPUTS).contains(&k) {
         return Ok(false);
     }
     let (w, out) = checked(lin, k, outputs, out)?;
     let whole = k - k % LANES;
-    let mut buf = [0u8; VNNI_INPUTS];
+    // Zeroed only as large as needed.
+    let (mut few, mut many);
+    let buf: &mut [u8] = if whole <= FEW_VNNI_INPUTS {
+        few = [0u8; FEW_VNNI_INPUTS];
+        &mut few
+    } else {
+        many = [0u8; VNNI_INPUTS];
+        &mut many
+    };
     let u = buf.get_mut(..whole).ok_or(Error::SizeOverflow)?;
     for (d, &x) in u.iter_mut().zip(input) {
         *d = (x as u8) ^ 0x80;
@@ -287,14 +295,7 @@ fn dense_vnni(
             let (Some(&p), Some(&s)) = (products.get(j), sums.get(j)) else {
                 return Err(Error::SizeOverflow);
             };
-            let tail = row
-                .get(whole..)
-                .unwrap_or(&[])
-                .iter()
-                .zip(rest)
-                .fold(0i32, |a, (&w, &x)| {
-                    a.wrapping_add(i32::from(w as i8) * (i32::from(x) - lin.in_zp))
-                });
+            let tail = super::conv2d::dot(row.get(whole..).unwrap_or(&[]), rest, lin.in_zp);
             let acc = lin
                 .bias
                 .get(c)
@@ -308,7 +309,7 @@ fn dense_vnni(
     Ok(true)
 }
 
-/// [`dense`] with AVX2 sums: per group of up to `GROUP` outputs, the rows'
+/// [`dense_scalar`] with AVX2 sums: per group of up to `GROUP` outputs, the rows'
 /// weight sums fold the input zero point into the bias, as the convolution
 /// does (`sum_i w[i] (x[i] - zp) = sum_i w[i] x[i] - zp sum_i w[i]`, modulo
 /// 2^32), then [`super::x86::dot_rows`] (or `dot_short_rows` for at most 16
@@ -330,8 +331,10 @@ fn dense_avx2(lin: &QLinear<'_>, input: &[i8], outputs: usize, out: &mut [i8]) -
     let mut base = [0i32; GROUP];
     let mut acc = [0i32; GROUP];
     let mut short = [0i8; x86::HALF];
-    if let Some(s) = short.get_mut(..k) {
-        s.copy_from_slice(input);
+    if k <= x86::HALF {
+        for (s, &x) in short.iter_mut().zip(input) {
+            *s = x;
+        }
     }
     for (g, (rows, dst)) in w.chunks(GROUP * k).zip(out.chunks_mut(GROUP)).enumerate() {
         let c0 = g * GROUP;
@@ -367,7 +370,8 @@ mod tests {
     use super::*;
     use crate::quant::kernels::testing::{self, Fixture, Int8s, oracle};
 
-    /// The kernel at every level this machine runs ([`dense`] first): all
+    /// The kernel at every level this machine runs (the portable level
+    /// first): all
     /// must return the same result and, when it is `Ok`, write the same
     /// outputs (each level starts from differently filled outputs). Returns
     /// that result.

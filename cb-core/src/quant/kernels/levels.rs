@@ -274,9 +274,10 @@ fn patches_past_the_vnni_buffer_and_odd_channel_counts_match() {
 
 #[test]
 fn zero_points_outside_int8_and_minus_128_weights_match() {
-    // The scalar kernels take any int32 zero point (the VNNI dense path
-    // does too; the AVX2 one hands it to the scalar kernel), and the
-    // padding taps then hold the clamped zero point, not the zero point.
+    // The scalar kernels take any int32 zero point (the VNNI and AVX2
+    // dense paths fold it into the bias; the DSP one hands it to the scalar
+    // kernel), and the padding taps then hold the clamped zero point, not
+    // the zero point.
     let mut rng = StdRng::seed_from_u64(99);
     for (case, zp) in [128, 300, -1000, -129, 1 << 20].into_iter().enumerate() {
         let s = Conv2dShape {
@@ -327,6 +328,19 @@ fn random_dense_layers_are_bit_identical_at_every_level() {
 }
 
 #[test]
+fn dense_layers_at_and_past_the_simd_buffers_match() {
+    // 1,024 whole inputs fill the DSP path's expansion buffer and 1,028
+    // exceed it; 4,096 fill the VNNI path's copy and 4,100 exceed it (the
+    // layers it declines run the AVX2 or the scalar kernel).
+    let mut rng = StdRng::seed_from_u64(4100);
+    for (inputs, outputs) in [(1024, 3), (1030, 5), (4096, 2), (4100, 3)] {
+        let l = layer(&mut rng, inputs * outputs, outputs, false);
+        let x = int8s(&mut rng, inputs, -128);
+        check_dense(inputs, outputs, &l, &x, &format!("{inputs} inputs"));
+    }
+}
+
+#[test]
 fn the_extremes_maddubs_would_saturate_on_are_exact() {
     // Every input -128 (|x| = 128) against weights all -127 or all 127:
     // pairs of products of 2 * 128 * 127 = 32512, the int16 limit minus 255.
@@ -358,8 +372,9 @@ fn the_extremes_maddubs_would_saturate_on_are_exact() {
 
 #[test]
 fn a_weight_of_minus_128_still_matches_the_scalar_kernel() {
-    // The plan rejects such weights; the AVX2 conv path falls back to the
-    // scalar kernel on them (it cannot negate -128), the dense path is exact.
+    // The plan rejects such weights; the AVX2 conv and dense paths fall
+    // back to the scalar kernel on them (they cannot negate -128), the
+    // others are exact.
     let mut rng = StdRng::seed_from_u64(128);
     for case in 0..50 {
         let s = random_shape(&mut rng);

@@ -7,8 +7,8 @@
 //! direct loop over TFLM's arithmetic ([`crate::quant::fixed`]), at every
 //! [`crate::simd::Level`] this machine runs.
 //!
-//! The conv and dense kernels have a scalar version (`conv2d`, `dense`: the
-//! oracle of the others), AVX2 multiply-accumulate loops (`x86.rs`) that
+//! The conv and dense kernels have a scalar version (`conv2d`, `dense_scalar`:
+//! the oracle of the others), AVX2 multiply-accumulate loops (`x86.rs`) that
 //! `conv2d_at` and `dense_at` pick at run time through [`crate::simd`],
 //! exactly as the f32 kernels do, a VNNI convolution and dense layer (AVX-512 VNNI or AVX-VNNI)
 //! (`conv2d_vnni.rs` on `x86_vnni.rs`, four positions against four channels

@@ -1,4 +1,5 @@
-//! What the SIMD int8 convolutions share: their up-front checks
+//! What the SIMD int8 convolutions (and the x86 dense kernels, for
+//! [`fold_bias`]) share: their up-front checks
 //! ([`checked`]), the patch gather ([`gather`]), the zero-point fold of the
 //! bias ([`fold_bias`]) and the blocking of channels and positions.
 
@@ -91,7 +92,8 @@ pub(super) fn checked<'a>(
 /// Channel `c0 + c`'s weight sum in `sums[c]` to `bias - zp * sum`
 /// (wrapping): the part of `sum_i w[i] * (x[i] - zp)` that does not depend
 /// on the input, once per call (`zp` is the input zero point, plus the
-/// offset a kernel adds to the input).
+/// offset a kernel adds to the input). A short bias is reported as a
+/// convolution's: the dense kernels check their biases before calling it.
 #[cfg(target_arch = "x86_64")]
 pub(super) fn fold_bias(lin: &QLinear<'_>, c0: usize, sums: &mut [i32], zp: i32) -> Result<()> {
     for (c, b) in sums.iter_mut().enumerate() {

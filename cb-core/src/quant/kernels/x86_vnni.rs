@@ -17,7 +17,8 @@
 //! past the patch's end hold 0, so the weights a load takes there (the next
 //! row's, or zeros of a padded copy) add nothing.
 //!
-//! The kernels ([`dot_block`], [`dot_rows`]) are `unsafe` only because they must not be called with an encoding this CPU lacks (EVEX: AVX2,
+//! The kernels ([`dot_block`], [`dot_rows`]) are `unsafe` only because
+//! they must not be called with an encoding this CPU lacks (EVEX: AVX2,
 //! AVX-512F, AVX-512VL and AVX-512 VNNI; VEX: AVX2 and AVX-VNNI); their
 //! helpers are inlined into them.
 
