@@ -165,3 +165,27 @@ fn an_int8_blob_built_with_an_unknown_version_is_rejected() {
         }
     }
 }
+
+#[test]
+fn the_shipped_version_2_policy_still_runs_and_upgrades_to_the_same_outputs() {
+    let v2 = include_bytes!("fixtures/policy-int8-v2.cbnb");
+    assert_eq!(decode(v2).unwrap().version, 2);
+    let v3 = upgrade(v2).unwrap();
+    assert_eq!(decode(&v3).unwrap().version, INT8_OUT_IN_VERSION);
+    let (m2, m3) = (
+        QuantModel::from_bytes(v2).unwrap(),
+        QuantModel::from_bytes(&v3).unwrap(),
+    );
+    let mut rng = StdRng::seed_from_u64(24);
+    for _ in 0..8 {
+        let raw: Vec<i8> = (0..24 * 24).map(|_| rng.random()).collect();
+        for level in simd::supported() {
+            let mut s2 = vec![0i8; m2.scratch_len()];
+            let mut s3 = vec![0i8; m3.scratch_len()];
+            let a = heads(&m2.infer_quantised_at(level, &raw, &mut s2).unwrap());
+            let b = heads(&m3.infer_quantised_at(level, &raw, &mut s3).unwrap());
+            assert_eq!(a.len(), 2, "policy and value heads");
+            assert_eq!(a, b, "{}", level.name());
+        }
+    }
+}

@@ -118,6 +118,51 @@ fn inspect_bounds_its_read_and_survives_a_closed_or_full_stdout() {
 }
 
 #[test]
+fn upgrade_rewrites_a_version_2_blob_and_refuses_a_broken_one() {
+    let root = tempfile::tempdir().unwrap();
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let v2 = repo.join("cb-core/tests/fixtures/policy-int8-v2.cbnb");
+    let out = root.path().join("policy.cbnb");
+    let o = bin()
+        .arg("upgrade")
+        .arg(&v2)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("format version 2 -> 3"));
+    // The version-2 shipped policy upgrades to the version-3 shipped file.
+    let shipped = std::fs::read(repo.join("firmware-sim/agent/policy-int8.cbnb")).unwrap();
+    assert_eq!(std::fs::read(&out).unwrap(), shipped);
+    // A flipped byte: a one-line error, and the previous output stays.
+    let mut bad = std::fs::read(&v2).unwrap();
+    let mid = bad.len() / 2;
+    bad[mid] ^= 0x5a;
+    let broken = root.path().join("broken.cbnb");
+    std::fs::write(&broken, &bad).unwrap();
+    fails_with(
+        &bin()
+            .arg("upgrade")
+            .arg(&broken)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap(),
+        "corrupt",
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), shipped);
+    fails_with(
+        &bin()
+            .args(["upgrade", "/dev/zero", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap(),
+        "more than",
+    );
+}
+
+#[test]
 fn export_refuses_calibration_images_of_another_size() {
     let root = tempfile::tempdir().unwrap();
     // a checkpoint of the demo's 28x28 compressor, from a short real run
