@@ -2,6 +2,8 @@
 //! every number: cb-core still reads versions 1 and 2, but a version-2 int8
 //! blob (dense weights `[in, out]`) runs its dense layers on the scalar
 //! kernel only; upgraded, they run the SIMD ones, with the same outputs.
+//! [`to_version_2`] goes the other way, for readers that know no later
+//! version.
 
 use cb_core::blob::{
     self, Blob, Bytes, FORMAT_VERSION, INT8_OUT_IN_VERSION, MAX_RANK, Precision, TensorRef,
@@ -31,17 +33,32 @@ pub fn upgrade(bytes: &[u8]) -> Result<Vec<u8>, BlobError> {
         check(bytes, &old.precision)?;
         return Ok(bytes.to_vec());
     }
+    let transpose = old.version < INT8_OUT_IN_VERSION;
+    rewrite(&old, FORMAT_VERSION, transpose)
+}
+
+/// `bytes` (any version cb-core reads) as format version 2 wrote it, for a
+/// reader that knows no later version (firmware built before version 3):
+/// an int8 blob's dense weights back to `[in, out]`. Checked by cb-core's
+/// loader, as [`upgrade`]'s result is.
+pub fn to_version_2(bytes: &[u8]) -> Result<Vec<u8>, BlobError> {
+    let old = blob::decode(bytes)?;
+    let transpose = old.version >= INT8_OUT_IN_VERSION;
+    rewrite(&old, 2, transpose)
+}
+
+/// `old` encoded with `version`, every int8 dense weight (the rank-2
+/// `.weight` slots: dense layers' and heads') transposed if `transpose`
+/// (`[in, out]` and `[out, in]` swap by the same transpose), then checked by
+/// cb-core's loader.
+fn rewrite(old: &Blob<'_>, version: u16, transpose: bool) -> Result<Vec<u8>, BlobError> {
     let int8 = matches!(old.precision, Precision::Int8(_));
-    // Transposed copies of the int8 dense weights (the rank-2 `.weight`
-    // slots: dense layers' and heads'), owned here and borrowed by the new
-    // blob.
+    // The transposed copies, owned here and borrowed by the new blob.
     let mut copies: Vec<Option<(Vec<u8>, [u32; 2])>> = Vec::new();
     for (index, t) in old.tensors.iter().enumerate() {
         copies.push(match t.shape[..] {
-            [inputs, outputs]
-                if int8 && old.version < INT8_OUT_IN_VERSION && t.name.ends_with(".weight") =>
-            {
-                let (n, m) = (inputs as usize, outputs as usize);
+            [rows, cols] if int8 && transpose && t.name.ends_with(".weight") => {
+                let (n, m) = (rows as usize, cols as usize);
                 if Some(t.data.0.len()) != n.checked_mul(m) {
                     return Err(BlobError::Tensor {
                         index,
@@ -49,7 +66,7 @@ pub fn upgrade(bytes: &[u8]) -> Result<Vec<u8>, BlobError> {
                         reason: "an int8 dense weight's length is not its shape's",
                     });
                 }
-                Some((transposed(t.data.0, n, m), [outputs, inputs]))
+                Some((transposed(t.data.0, n, m), [cols, rows]))
             }
             _ => None,
         });
@@ -77,7 +94,7 @@ pub fn upgrade(bytes: &[u8]) -> Result<Vec<u8>, BlobError> {
         })?;
     }
     let new = Blob {
-        version: FORMAT_VERSION,
+        version,
         tensors,
         ..old.clone()
     };
@@ -111,50 +128,14 @@ mod tests {
         (f32.to_bytes().unwrap(), int8)
     }
 
-    /// `bytes` re-encoded with version `v`, rank-2 tensors transposed if
-    /// `transpose` (the inverse of an upgrade).
-    fn downgrade(bytes: &[u8], v: u16, transpose: bool) -> Vec<u8> {
-        let b = blob::decode(bytes).unwrap();
-        let owned: Vec<Option<(Vec<u8>, [u32; 2])>> = b
-            .tensors
-            .iter()
-            .map(|t| match t.shape[..] {
-                [out, inp] if transpose => {
-                    let bytes = transposed(t.data.0, out as usize, inp as usize);
-                    Some((bytes, [inp, out]))
-                }
-                _ => None,
-            })
-            .collect();
-        let mut tensors = heapless::Vec::new();
-        for (t, o) in b.tensors.iter().zip(&owned) {
-            let t = match o {
-                Some((bytes, shape)) => TensorRef {
-                    name: t.name,
-                    shape: heapless::Vec::from_slice(shape).unwrap(),
-                    data: Bytes(bytes),
-                },
-                None => t.clone(),
-            };
-            tensors.push(t).unwrap();
-        }
-        let old = Blob {
-            version: v,
-            tensors,
-            ..b.clone()
-        };
-        let mut buf = vec![0u8; blob::encoded_len(&old).unwrap()];
-        let n = blob::encode_into(&old, &mut buf).unwrap();
-        buf.truncate(n);
-        buf
-    }
-
     #[test]
     fn a_version_2_int8_blob_upgrades_to_the_quantisers_bytes() {
         let (_, v3) = blobs();
-        let v2 = downgrade(&v3, 2, true);
+        let v2 = to_version_2(&v3).unwrap();
         assert_ne!(v2, v3);
         assert_eq!(upgrade(&v2).unwrap(), v3);
+        // Already version 2: only re-encoded, the same bytes.
+        assert_eq!(to_version_2(&v2).unwrap(), v2);
         // A current blob is returned as it is.
         assert_eq!(upgrade(&v3).unwrap(), v3);
     }
@@ -162,7 +143,7 @@ mod tests {
     #[test]
     fn an_older_f32_blob_keeps_its_tensors() {
         let (f32, _) = blobs();
-        let v2 = downgrade(&f32, 2, false);
+        let v2 = to_version_2(&f32).unwrap();
         assert_ne!(v2, f32);
         assert_eq!(upgrade(&v2).unwrap(), f32);
     }
@@ -178,7 +159,7 @@ mod tests {
     #[test]
     fn a_broken_blob_is_an_error() {
         let (_, v3) = blobs();
-        let mut v2 = downgrade(&v3, 2, true);
+        let mut v2 = to_version_2(&v3).unwrap();
         let last = v2.len() - 1;
         v2[last] ^= 1;
         assert!(matches!(

@@ -6,11 +6,8 @@
 
 use cb_blob::quantise::quantise;
 use cb_blob::random::{random_blob, random_observation, small_compressor, tiny_compressor};
-use cb_blob::upgrade::{transposed, upgrade};
-use cb_core::blob::{
-    Architecture, Blob, Bytes, INT8_OUT_IN_VERSION, Layer, TensorRef, decode, encode_into,
-    encoded_len,
-};
+use cb_blob::upgrade::{to_version_2, upgrade};
+use cb_core::blob::{Architecture, INT8_OUT_IN_VERSION, Layer, decode, encode_into, encoded_len};
 use cb_core::quant::{QuantModel, QuantOutputs};
 use cb_core::simd;
 use rand::{Rng, SeedableRng, rngs::StdRng};
@@ -26,43 +23,35 @@ fn wide_dense(out: u32) -> Architecture {
     arch
 }
 
-/// The version-2 form of the version-3 int8 blob `v3`: every rank-2 weight
-/// transposed back to `[in, out]`, the version field 2, the rest as it is.
-fn as_version_2(v3: &[u8]) -> Vec<u8> {
-    let blob = decode(v3).unwrap();
-    assert_eq!(blob.version, INT8_OUT_IN_VERSION);
-    let transposed: Vec<Option<(Vec<u8>, [u32; 2])>> = blob
-        .tensors
-        .iter()
-        .map(|t| match t.shape[..] {
-            [out, inp] if t.name.ends_with(".weight") => {
-                Some((transposed(t.data.0, out as usize, inp as usize), [inp, out]))
-            }
-            _ => None,
-        })
+/// `arch` with seeded random weights, quantised on `frames` random
+/// observations (format version 3), and its input length.
+fn quantised(arch: &Architecture, seed: u64, frames: u64) -> (Vec<u8>, usize) {
+    let blob = random_blob(arch.clone(), seed).unwrap();
+    let a = &arch.input;
+    let len = usize::from(a.channels) * usize::from(a.height) * usize::from(a.width);
+    let calib: Vec<f32> = (0..frames)
+        .flat_map(|i| random_observation(len, 100 * seed + i))
         .collect();
-    assert!(transposed.iter().any(Option::is_some), "no dense weight");
-    let mut tensors = heapless::Vec::new();
-    for (t, new) in blob.tensors.iter().zip(&transposed) {
-        let t = match new {
-            Some((bytes, shape)) => TensorRef {
-                name: t.name,
-                shape: heapless::Vec::from_slice(shape).unwrap(),
-                data: Bytes(bytes),
-            },
-            None => t.clone(),
-        };
-        tensors.push(t).unwrap();
+    (quantise(&blob, &calib).unwrap().to_bytes().unwrap(), len)
+}
+
+/// The version-2 form of the version-3 int8 blob `v3` (`to_version_2`):
+/// its dense weights back to `[in, out]`, at least one of them.
+fn as_version_2(v3: &[u8]) -> Vec<u8> {
+    assert_eq!(decode(v3).unwrap().version, INT8_OUT_IN_VERSION);
+    let v2 = to_version_2(v3).unwrap();
+    {
+        let (old, new) = (decode(v3).unwrap(), decode(&v2).unwrap());
+        assert_eq!(new.version, 2);
+        let relaid = old
+            .tensors
+            .iter()
+            .zip(&new.tensors)
+            .filter(|(a, b)| a.shape != b.shape)
+            .count();
+        assert!(relaid > 0, "no dense weight");
     }
-    let v2 = Blob {
-        version: 2,
-        tensors,
-        ..blob.clone()
-    };
-    let mut buf = vec![0u8; encoded_len(&v2).unwrap()];
-    let n = encode_into(&v2, &mut buf).unwrap();
-    buf.truncate(n);
-    buf
+    v2
 }
 
 /// Every head's int8 bytes.
@@ -84,15 +73,7 @@ fn a_version_2_int8_blob_gives_the_version_3_outputs() {
         (2, tiny_compressor()),
         (3, wide_dense(300)),
     ] {
-        let blob = random_blob(arch.clone(), seed).unwrap();
-        let len = {
-            let a = &arch.input;
-            usize::from(a.channels) * usize::from(a.height) * usize::from(a.width)
-        };
-        let calib: Vec<f32> = (0..16)
-            .flat_map(|i| random_observation(len, 100 * seed + i))
-            .collect();
-        let v3 = quantise(&blob, &calib).unwrap().to_bytes().unwrap();
+        let (v3, len) = quantised(&arch, seed, 16);
         let v2 = as_version_2(&v3);
         assert_ne!(v2, v3);
         assert_eq!(upgrade(&v2).unwrap(), v3);
@@ -120,14 +101,7 @@ fn a_version_2_int8_blob_with_version_3_shapes_is_rejected() {
     // whose dense weights carry the `[out, in]` shape of version 3 fails
     // the shape check (unless the layer is square) instead of running on
     // transposed weights.
-    let arch = tiny_compressor();
-    let blob = random_blob(arch.clone(), 9).unwrap();
-    let len = {
-        let a = &arch.input;
-        usize::from(a.channels) * usize::from(a.height) * usize::from(a.width)
-    };
-    let calib = random_observation(len, 9);
-    let v3 = quantise(&blob, &calib).unwrap().to_bytes().unwrap();
+    let (v3, _) = quantised(&tiny_compressor(), 9, 1);
     let mut decoded = decode(&v3).unwrap();
     decoded.version = 2;
     let mut buf = vec![0u8; encoded_len(&decoded).unwrap()];
@@ -143,10 +117,7 @@ fn a_version_2_int8_blob_with_version_3_shapes_is_rejected() {
 fn an_int8_blob_built_with_an_unknown_version_is_rejected() {
     // `decode` checks the version; a blob built in memory is checked by the
     // int8 plan, where the version decides the dense layout.
-    let arch = tiny_compressor();
-    let blob = random_blob(arch, 5).unwrap();
-    let calib = random_observation(64, 5);
-    let v3 = quantise(&blob, &calib).unwrap().to_bytes().unwrap();
+    let (v3, _) = quantised(&tiny_compressor(), 5, 1);
     for version in [0u16, 1, cb_core::blob::FORMAT_VERSION + 1] {
         let mut b = decode(&v3).unwrap();
         b.version = version;
@@ -172,6 +143,8 @@ fn the_shipped_version_2_policy_still_runs_and_upgrades_to_the_same_outputs() {
     assert_eq!(decode(v2).unwrap().version, 2);
     let v3 = upgrade(v2).unwrap();
     assert_eq!(decode(&v3).unwrap().version, INT8_OUT_IN_VERSION);
+    // And back: the version-2 file, byte for byte.
+    assert_eq!(to_version_2(&v3).unwrap(), v2);
     let (m2, m3) = (
         QuantModel::from_bytes(v2).unwrap(),
         QuantModel::from_bytes(&v3).unwrap(),
