@@ -21,8 +21,9 @@
 //!   output positions ([`dot_four_rows`]) or, for one position, each patch load
 //!   by two output channels ([`dot_pair`]).
 //! - dense: weights `[out, in]` are a convolution's rows at one position:
-//!   the input is expanded once and each pair of rows dotted with it
-//!   ([`dot_pair`]).
+//!   the input is expanded once and each three rows dotted with it
+//!   ([`dot_three`], each input load shared by the three; [`dot_pair`] for
+//!   the last two).
 
 use core::arch::asm;
 
@@ -192,35 +193,131 @@ pub(super) fn dot_pair(w0: &[u8], w1: &[u8], xq: &[u32]) -> (i32, i32) {
     (a0, a1)
 }
 
-/// Groups of four taps of [`Quad`]: patches of at most 256 whole taps (the
-/// novelty demo's 16-channel 4 x 4 patches) go four positions at a time.
-pub(super) const QUAD_GROUPS: usize = 64;
+/// One group of four taps of [`dot_three`]'s three rows: one `LDRD` of the
+/// expanded input, then per row one `LDR` (rows 1 and 2 at one and two
+/// strides past row 0, row 0 last with its post-increment), two `SXTB16`s
+/// and two `SMLAD`s: 16 instructions per 12 multiply-accumulates.
+macro_rules! three_rows_group {
+    () => {
+        concat!(
+            "ldrd {x0}, {x1}, [{xp}], #8\n",
+            "ldr {u}, [{p}, {s}]\n",
+            "sxtb16 {t}, {u}\n",
+            "smlad {a1}, {t}, {x0}, {a1}\n",
+            "sxtb16 {u}, {u}, ror #8\n",
+            "smlad {a1}, {u}, {x1}, {a1}\n",
+            "ldr {u}, [{p}, {s}, lsl #1]\n",
+            "sxtb16 {t}, {u}\n",
+            "smlad {a2}, {t}, {x0}, {a2}\n",
+            "sxtb16 {u}, {u}, ror #8\n",
+            "smlad {a2}, {u}, {x1}, {a2}\n",
+            "ldr {u}, [{p}], #4\n",
+            "sxtb16 {t}, {u}\n",
+            "smlad {a0}, {t}, {x0}, {a0}\n",
+            "sxtb16 {u}, {u}, ror #8\n",
+            "smlad {a0}, {u}, {x1}, {a0}\n",
+        )
+    };
+}
 
-/// Four output positions' patches in [`expand`]'s layout, interleaved by
-/// group of four taps: `quad[g][2p..2p + 2]` are position `p`'s two words of
-/// group `g`, so one group of all four positions is 32 contiguous bytes and
-/// the patch length has no bound from `LDRD`'s immediate offsets.
-pub(super) type Quad = [[u32; 8]; QUAD_GROUPS];
+/// Groups of four taps per pass of [`dot_three`]'s loop.
+const THREE_ROWS_UNROLL: usize = 4;
+
+/// `sum_i w_r[i] * x[i]` for the three rows `w_r = w[r * stride..]`, `r =
+/// 0, 1, 2`, over the whole words of the expanded input `xq` ([`expand`])
+/// that the rows hold (`stride` bytes each, or the input's length if
+/// shorter), wrapping: a dense layer's rows, each input load shared by
+/// three rows. Four groups per pass of the loop, in registers: 66
+/// instructions per 48 multiply-accumulates (1.375 per MAC, where
+/// [`dot_pair`]'s two rows take 1.5); the last `groups mod 4` groups after
+/// the loop. Returns `None` if `w` is shorter than `3 * stride`.
+#[inline(never)]
+pub(super) fn dot_three(w: &[u8], stride: usize, xq: &[u32]) -> Option<(i32, i32, i32)> {
+    let two = stride.checked_mul(2)?;
+    let rows = [
+        w.get(..stride)?,
+        w.get(stride..two)?,
+        w.get(two..two.checked_add(stride)?)?,
+    ];
+    let (x, _) = xq.as_chunks::<2>();
+    let groups = (stride / 4).min(x.len());
+    let (mut a0, mut a1, mut a2) = (0i32, 0i32, 0i32);
+    let passes = groups / THREE_ROWS_UNROLL;
+    if passes > 0 {
+        // SAFETY: pass `g` reads the words `4g..4g + 4` of row 0 at `w[4
+        // (4g + j)..]`, and the same words of rows 1 and 2 one and two
+        // `stride`s further (unaligned `LDR`s are allowed on ARMv7-M): all
+        // inside `w[..3 stride]`, which the `get`s above checked (so `2 stride`, the
+        // shifted register offset, does not overflow either), since
+        // `4 (4 passes) <= 4 groups <= stride`. It reads the pairs `4g..4g +
+        // 4` of `xq` (`LDRD`s of a word-aligned `[u32]`), inside since
+        // `4 passes <= groups <= x.len()`. Only registers are written;
+        // `subs` clobbers the flags.
+        unsafe {
+            asm!(
+                "2:",
+                three_rows_group!(),
+                three_rows_group!(),
+                three_rows_group!(),
+                three_rows_group!(),
+                "subs {n}, {n}, #1",
+                "bne 2b",
+                xp = inout(reg) xq.as_ptr() => _,
+                p = inout(reg) w.as_ptr() => _,
+                s = in(reg) stride,
+                n = inout(reg) passes => _,
+                a0 = inout(reg) a0,
+                a1 = inout(reg) a1,
+                a2 = inout(reg) a2,
+                x0 = out(reg) _,
+                x1 = out(reg) _,
+                u = out(reg) _,
+                t = out(reg) _,
+                options(pure, readonly, nostack),
+            );
+        }
+    }
+    let done = passes * THREE_ROWS_UNROLL;
+    let [r0, r1, r2] = rows.map(|r| r.as_chunks::<4>().0);
+    for g in done..groups {
+        let (Some(x), Some(u0), Some(u1), Some(u2)) = (x.get(g), r0.get(g), r1.get(g), r2.get(g))
+        else {
+            break;
+        };
+        let (u0, u1, u2) = (word(u0), word(u1), word(u2));
+        a0 = smlad(sxtb16_ror8(u0), x[1], smlad(sxtb16(u0), x[0], a0));
+        a1 = smlad(sxtb16_ror8(u1), x[1], smlad(sxtb16(u1), x[0], a1));
+        a2 = smlad(sxtb16_ror8(u2), x[1], smlad(sxtb16(u2), x[0], a2));
+    }
+    Some((a0, a1, a2))
+}
+
+/// One group of four taps of four output positions' patches in [`expand`]'s
+/// layout: a quad is a slice of them, `quad[g][2p..2p + 2]` position `p`'s
+/// two words of group `g`, so one group of all four positions is 32
+/// contiguous bytes and the patch length has no bound from `LDRD`'s
+/// immediate offsets.
+pub(super) type QuadGroup = [u32; 8];
 
 /// `sum_i w_c[i] * x_p[i]` for four output positions `p` and each of
 /// `rows` weight rows `c` (`w` holds them back to back, `4 * groups` bytes
 /// each), over the rows' `4 * groups` taps: `xq` holds the four positions'
-/// patches ([`Quad`]). Row `c`'s four sums go to `sums[c * STRIDE..][..4]`.
+/// patches, `groups` of [`QuadGroup`]. Row `c`'s four sums go to `sums[c * STRIDE..][..4]`.
 /// Each weight word is loaded and split (`SXTB16`) once for the four
 /// positions: 17 instructions per 16 multiply-accumulates, where
 /// [`dot_pair`]'s two channels at one position take 12 per 8; the rows are
 /// a loop of the same assembly (its state between rows in a four-word
 /// context on the stack: 15 instructions per row, where a call per row and
 /// the copy of its sums took about 35). Returns `false`, writing nothing,
-/// if `groups` is 0 or exceeds the buffer, or `w` or `sums` is too short.
+/// if `xq` is empty, or `w` or `sums` is too short.
 #[inline(never)]
 pub(super) fn dot_four_rows<const STRIDE: usize>(
     w: &[u8],
     rows: usize,
-    xq: &Quad,
-    groups: usize,
+    xq: &[QuadGroup],
     sums: &mut [i32],
 ) -> bool {
+    let groups = xq.len();
     let bytes = rows.checked_mul(groups).and_then(|n| n.checked_mul(4));
     let reach = rows
         .checked_sub(1)
@@ -229,7 +326,7 @@ pub(super) fn dot_four_rows<const STRIDE: usize>(
     let (Some(bytes), Some(reach)) = (bytes, reach) else {
         return false;
     };
-    if groups == 0 || groups > QUAD_GROUPS || bytes > w.len() || reach > sums.len() {
+    if groups == 0 || bytes > w.len() || reach > sums.len() {
         return false;
     }
     // xq's address, groups, the next row's sums, rows left.
@@ -242,7 +339,7 @@ pub(super) fn dot_four_rows<const STRIDE: usize>(
     // SAFETY: row `c < rows` reads the `groups` weight words at `w[4 (c
     // groups + g)..][..4]` (inside `w`: `bytes <= w.len()`, checked above;
     // unaligned loads are allowed on ARMv7-M) and the eight words of group
-    // `g` of `xq` (`g < groups <= QUAD_GROUPS`, checked above; word-aligned),
+    // `g < groups = xq.len()` of `xq` (word-aligned),
     // then writes `sums[c * STRIDE..][..4]` (inside: `reach <= sums.len()`;
     // `STRD` needs the word alignment an `i32` has) and the context words 2
     // and 3 (a local `[usize; 4]`). The flags are clobbered.
@@ -305,8 +402,8 @@ pub(super) use crate::kernels::taps::Taps;
 
 /// The patch of `taps.offsets().len() / 4` groups of four taps from the
 /// int16 plane `plane` into `out`, group `g`'s two words at `out[STRIDE g..]
-/// [..2]` (`STRIDE` 2: one patch, contiguous; 8: one position of a
-/// [`Quad`]): halfword `h` is the value at byte offset `taps.offsets()[h]`,
+/// [..2]` (`STRIDE` 2: one patch, contiguous; 8: one position of a quad of
+/// [`QuadGroup`]s): halfword `h` is the value at byte offset `taps.offsets()[h]`,
 /// so the table decides the lane order (it is written in [`expand`]'s).
 /// Four taps per pass of the loop: two `LDRD`s of offsets, four `LDRH`s,
 /// two `PKHBT`s, one `STRD` and the loop's two (2.75 instructions per tap,

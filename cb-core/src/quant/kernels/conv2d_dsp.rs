@@ -28,6 +28,7 @@ use super::activation::Fused;
 use super::arm;
 use super::patch::{Checked, OUTPUT, PATCH, checked, gather};
 use super::requant::Prepared;
+use super::stack_buf::StackBuf;
 use crate::error::{Error, Result};
 use crate::kernels::conv2d::Conv2dShape;
 use crate::quant::linear::QLinear;
@@ -44,17 +45,20 @@ const GROUP: usize = 16;
 const POSITIONS: usize = 16;
 
 /// Halfwords of the zero-padded int16 input [`Source::Plane`] writes on the
-/// stack (6 KiB): enough for the Treasure Hunt networks' layers (8 x 14 x 14
-/// padded) and the novelty demo's (16 x 13 x 13).
+/// stack (6 KiB; a layer zeroes only the part it uses): enough for the
+/// Treasure Hunt networks' layers (8 x 14 x 14 padded) and the novelty
+/// demo's (16 x 13 x 13).
 const PLANE: usize = 3072;
 
-/// The smaller of the two plane buffers (2 KiB; a first layer's 26 x 26),
-/// zeroed instead of the larger one where it is enough.
-const SMALL_PLANE: usize = 1024;
+/// Groups of four taps of the four positions' patches the DSP path keeps
+/// ([`arm::QuadGroup`], 2 KiB of stack): patches of at most 256 whole taps
+/// (the novelty demo's 16-channel 4 x 4 patches) go four positions at a
+/// time, longer ones one position at a time.
+const QUAD_GROUPS: usize = 64;
 
-/// Taps of [`Source::Plane`]'s offset table (1 KiB of stack): one
-/// [`arm::Quad`]'s; a longer patch gathers.
-const TABLE: usize = 4 * arm::QUAD_GROUPS;
+/// Taps of [`Source::Plane`]'s offset table (1 KiB of stack): one quad's;
+/// a longer patch gathers.
+const TABLE: usize = 4 * QUAD_GROUPS;
 
 /// Weight bytes of rows padded to whole groups of four taps that the DSP
 /// path copies on the stack; a layer with more (and `k mod 4 != 0`) runs
@@ -77,7 +81,7 @@ enum Source<'a> {
 
 impl Source<'_> {
     /// Position `[oy, ox]`'s patch into slot `i < 4` of `quad` (see
-    /// [`arm::Quad`]), `k4 / 4` groups; the byte gather expands it into
+    /// [`arm::QuadGroup`]), `k4 / 4` groups; the byte gather expands it into
     /// `one` (at least `k4 / 2` words) first.
     fn fill_quad(
         &self,
@@ -85,7 +89,7 @@ impl Source<'_> {
         pos: [usize; 2],
         k: usize,
         col: &mut [i8],
-        (quad, i): (&mut arm::Quad, usize),
+        (quad, i): (&mut [arm::QuadGroup], usize),
         one: &mut [u32],
     ) -> Result<()> {
         let groups = k.div_ceil(4);
@@ -173,36 +177,27 @@ pub(super) fn conv2d_dsp(
     if k == 0 || k4 > PATCH_TAPS || positions == 0 || !(-128..=127).contains(&zp) {
         return Ok(false);
     }
-    // Rows of `kr` bytes, zero taps from `k` on. (Buffers are zeroed only
-    // where they are used: the zeroing of unused stack arrays was a tenth
-    // of the firmware's convolution instructions.)
-    let mut padded;
+    // Rows of `kr` bytes, zero taps from `k` on. (Every buffer is zeroed
+    // only as far as this layer uses it, `StackBuf`.)
+    let mut padded_buf = StackBuf::<u8, PADDED_WEIGHTS>::new();
     let (rows, kr) = if k == k4 {
         (weight, k)
     } else {
-        let Some(n) = s.out_c.checked_mul(k4).filter(|&n| n <= PADDED_WEIGHTS) else {
+        let Some(padded) = s.out_c.checked_mul(k4).and_then(|n| padded_buf.zeroed(n)) else {
             return Ok(false);
         };
-        padded = [0u8; PADDED_WEIGHTS];
         for (d, w) in padded.chunks_exact_mut(k4).zip(weight.chunks_exact(k)) {
             d.get_mut(..k).ok_or(PATCH)?.copy_from_slice(w);
         }
-        (padded.get(..n).ok_or(PATCH)?, k4)
+        (&*padded, k4)
     };
-    let (mut small, mut large);
-    let plane: &mut [i16] = match plane_len(s) {
-        Some(n) if n <= SMALL_PLANE => {
-            small = [0i16; SMALL_PLANE];
-            &mut small
-        }
-        Some(n) if n <= PLANE => {
-            large = [0i16; PLANE];
-            &mut large
-        }
-        _ => &mut [],
-    };
-    let mut table = [0u32; TABLE];
-    let source = match planar(s, x, zp, k, plane, &mut table)? {
+    let (mut plane_buf, mut table_buf) =
+        (StackBuf::<i16, PLANE>::new(), StackBuf::<u32, TABLE>::new());
+    let plane = plane_len(s)
+        .and_then(|n| plane_buf.zeroed(n))
+        .unwrap_or(&mut []);
+    let table = table_buf.zeroed(k4).unwrap_or(&mut []);
+    let source = match planar(s, x, zp, k, plane, table)? {
         Some((plane, taps, row)) => Source::Plane { plane, taps, row },
         None => Source::Gather {
             x,
@@ -215,20 +210,18 @@ pub(super) fn conv2d_dsp(
     let words = k4 / 2;
     // Four positions' patches where they fit a quad, and one position's
     // (the positions left over, and every position of a longer patch).
-    let (mut short, mut long, mut quad_buf);
-    let (one, mut quad): (&mut [u32], Option<&mut arm::Quad>) = if groups <= arm::QUAD_GROUPS {
-        short = [0u32; 2 * arm::QUAD_GROUPS];
-        quad_buf = [[0u32; 8]; arm::QUAD_GROUPS];
-        (&mut short, Some(&mut quad_buf))
-    } else {
-        long = [0u32; PATCH_TAPS / 2];
-        (&mut long, None)
-    };
+    let mut one_buf = StackBuf::<u32, { PATCH_TAPS / 2 }>::new();
+    let mut quad_buf = StackBuf::<arm::QuadGroup, QUAD_GROUPS>::new();
+    let one = one_buf.zeroed(words).ok_or(PATCH)?;
+    let mut quad = quad_buf.zeroed(groups);
     let bound = super::requant::sum_bound(k);
     let mut stages = [Prepared::ZERO; GROUP];
     let mut biases = [0i32; GROUP];
     // sums[c * POSITIONS + j]: channel `c0 + c`, position `p0 + j`.
-    let mut sums = [0i32; GROUP * POSITIONS];
+    let mut sums_buf = StackBuf::<i32, { GROUP * POSITIONS }>::new();
+    // (Whole pairs of channels: an odd last one takes the next pair's slot.)
+    let sum_channels = GROUP.min(s.out_c).next_multiple_of(2);
+    let sums = sums_buf.zeroed(sum_channels * POSITIONS).ok_or(BIAS)?;
     let mut c0 = 0;
     while c0 < s.out_c {
         let n = GROUP.min(s.out_c - c0);
@@ -253,7 +246,7 @@ pub(super) fn conv2d_dsp(
                     source.fill_quad(s, [p / ow, p % ow], k, col, (quad, i), one)?;
                 }
                 let dst = sums.get_mut(j..).ok_or(BIAS)?;
-                if !arm::dot_four_rows::<POSITIONS>(rows, n, quad, groups, dst) {
+                if !arm::dot_four_rows::<POSITIONS>(rows, n, quad, dst) {
                     return Err(PATCH);
                 }
                 j += 4;
@@ -410,22 +403,22 @@ mod tests {
         true
     }
 
-    // The cases below hit both plane sizes and the gather, with quads and
-    // without.
-    const _: () = assert!(SMALL_PLANE >= 720 && PLANE >= 2704 && PLANE < 3844);
-    const _: () = assert!(4 * arm::QUAD_GROUPS >= 256 && 4 * arm::QUAD_GROUPS < 320);
+    // The cases below hit the plane (the whole buffer and parts of it) and
+    // the gather, with quads and without.
+    const _: () = assert!(PLANE >= 2704 && PLANE < 3844);
+    const _: () = assert!(4 * QUAD_GROUPS >= 256 && 4 * QUAD_GROUPS < 320);
 
     #[test]
     fn every_patch_source_matches_the_scalar_kernel() {
         let cases = [
-            // The firmware's first layer: the small plane, 26 x 26 padded,
-            // 9 taps on padded weights.
+            // The firmware's first layer: a 26 x 26 padded plane, 9 taps on
+            // padded weights.
             (shape(1, 24, 8, 3, 2, 1), Some(676)),
-            // Its second: the large plane, 8 x 14 x 14, 72 taps.
+            // Its second: an 8 x 14 x 14 plane, 72 taps.
             (shape(8, 12, 16, 3, 2, 1), Some(1568)),
             // The novelty demo's second: 16 x 13 x 13, 256 taps, a full quad.
             (shape(16, 13, 32, 4, 2, 0), Some(2704)),
-            // 171 taps (padded to 172) from the large plane.
+            // 171 taps (padded to 172) from the plane.
             (shape(19, 8, 5, 3, 1, 1), Some(1900)),
             // Past the planes: the byte gather, into quads (1 x 62 x 62).
             (shape(1, 60, 2, 3, 2, 1), Some(3844)),

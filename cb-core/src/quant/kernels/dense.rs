@@ -152,22 +152,19 @@ pub(crate) fn dense_at(
 }
 
 /// Expanded input words the DSP path keeps on the stack (2 KiB: 1,024
-/// inputs); a longer input runs the scalar kernel.
+/// inputs; a layer zeroes only the part it uses); a longer input runs the
+/// scalar kernel.
 #[cfg(all(target_arch = "arm", feature = "dsp"))]
 const DSP_WORDS: usize = 512;
 
-/// The smaller expansion buffer (256 bytes: a head on 128 features), zeroed
-/// instead of the larger one where it is enough.
-#[cfg(all(target_arch = "arm", feature = "dsp"))]
-const FEW_WORDS: usize = 64;
-
 /// [`dense_scalar`] on SXTB16 / SMLAD, for an ARMv7E-M core (the `dsp`
 /// feature): the input minus its zero point is expanded once to int16
-/// pairs ([`super::arm::expand`], as a convolution's patch), and each pair
-/// of weight rows is dotted with it in one pass ([`super::arm::dot_pair`]),
-/// an odd last row alone ([`super::arm::dot`]); the last `inputs mod 4`
-/// inputs are added one by one. Then the scalar requantisation, and `act`,
-/// as each output is written. `Ok(false)`, writing nothing, for a layer it
+/// pairs ([`super::arm::expand`], as a convolution's patch), and each three
+/// weight rows are dotted with it in one pass ([`super::arm::dot_three`]),
+/// the last one or two rows by [`super::arm::dot`] or
+/// [`super::arm::dot_pair`]; the last `inputs mod 4` inputs are added one by
+/// one. Then the scalar requantisation, and `act`, as each output is
+/// written. `Ok(false)`, writing nothing, for a layer it
 /// does not take (an input zero point outside int8, no inputs, or more
 /// than `2 DSP_WORDS` inputs in whole groups of four), which the caller
 /// runs on the scalar kernel.
@@ -187,16 +184,8 @@ fn dense_dsp(
         return Ok(false);
     }
     let (w, out) = checked(lin, k, outputs, out)?;
-    // Zeroed only as large as needed.
-    let (mut few, mut many);
-    let xq: &mut [u32] = if whole / 2 <= FEW_WORDS {
-        few = [0u32; FEW_WORDS];
-        &mut few
-    } else {
-        many = [0u32; DSP_WORDS];
-        &mut many
-    };
-    let xq = xq.get_mut(..whole / 2).ok_or(Error::SizeOverflow)?;
+    let mut buf = super::stack_buf::StackBuf::<u32, DSP_WORDS>::new();
+    let xq = buf.zeroed(whole / 2).ok_or(Error::SizeOverflow)?;
     arm::expand(input, zp, xq);
     let xq = &*xq;
     let rest = input.get(whole..).unwrap_or(&[]);
@@ -212,29 +201,33 @@ fn dense_dsp(
         *out.get_mut(j).ok_or(OUTPUT)? = act.one(requant(acc, lin, j)?);
         Ok(())
     };
-    let mut rows = w.chunks_exact(2 * k);
-    for (j, two) in rows.by_ref().enumerate() {
-        let (r0, r1) = two.split_at_checked(k).ok_or(WEIGHT)?;
-        let (d0, d1) = arm::dot_pair(r0, r1, xq);
-        emit(2 * j, r0, d0)?;
-        emit(2 * j + 1, r1, d1)?;
+    let mut triples = w.chunks_exact(3 * k);
+    for (j, three) in triples.by_ref().enumerate() {
+        let (d0, d1, d2) = arm::dot_three(three, k, xq).ok_or(WEIGHT)?;
+        let rows = three.chunks_exact(k);
+        for (i, (row, d)) in rows.zip([d0, d1, d2]).enumerate() {
+            emit(3 * j + i, row, d)?;
+        }
     }
-    let last = rows.remainder();
-    if !last.is_empty() {
-        emit(outputs - 1, last, arm::dot(last, xq))?;
+    let left = triples.remainder();
+    let first = outputs - left.len() / k;
+    match left.len() / k {
+        2 => {
+            let (r0, r1) = left.split_at_checked(k).ok_or(WEIGHT)?;
+            let (d0, d1) = arm::dot_pair(r0, r1, xq);
+            emit(first, r0, d0)?;
+            emit(first + 1, r1, d1)?;
+        }
+        1 => emit(first, left, arm::dot(left, xq))?,
+        _ => {}
     }
     Ok(true)
 }
 
-/// Inputs the VNNI path copies to unsigned bytes on the stack (4 KiB); a
-/// longer input runs the AVX2 rows.
+/// Inputs the VNNI path copies to unsigned bytes on the stack (4 KiB; a
+/// layer zeroes only the part it uses); a longer input runs the AVX2 rows.
 #[cfg(target_arch = "x86_64")]
 const VNNI_INPUTS: usize = 4096;
-
-/// The smaller copy (256 bytes: a head on up to 256 features), zeroed
-/// instead of the larger one where it is enough.
-#[cfg(target_arch = "x86_64")]
-const FEW_VNNI_INPUTS: usize = 256;
 
 /// [`dense_scalar`] with VNNI sums ([`super::x86_vnni::dot_rows`]: four
 /// rows at a time against the input offset to unsigned bytes, `u = x +
@@ -261,16 +254,8 @@ fn dense_vnni(
     }
     let (w, out) = checked(lin, k, outputs, out)?;
     let whole = k - k % LANES;
-    // Zeroed only as large as needed.
-    let (mut few, mut many);
-    let buf: &mut [u8] = if whole <= FEW_VNNI_INPUTS {
-        few = [0u8; FEW_VNNI_INPUTS];
-        &mut few
-    } else {
-        many = [0u8; VNNI_INPUTS];
-        &mut many
-    };
-    let u = buf.get_mut(..whole).ok_or(Error::SizeOverflow)?;
+    let mut buf = super::stack_buf::StackBuf::<u8, VNNI_INPUTS>::new();
+    let u = buf.zeroed(whole).ok_or(Error::SizeOverflow)?;
     for (d, &x) in u.iter_mut().zip(input) {
         *d = (x as u8) ^ 0x80;
     }

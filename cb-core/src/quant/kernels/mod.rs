@@ -35,6 +35,8 @@ mod levels;
 #[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
 mod patch;
 mod requant;
+#[cfg(any(target_arch = "x86_64", all(target_arch = "arm", feature = "dsp")))]
+mod stack_buf;
 #[cfg(test)]
 mod testing;
 #[cfg(target_arch = "x86_64")]
