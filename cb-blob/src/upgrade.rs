@@ -149,6 +149,25 @@ mod tests {
     }
 
     #[test]
+    fn a_version_1_blob_upgrades_to_the_current_bytes() {
+        // Version 1 had no precision field (always f32): written here as
+        // postcard's CRC flavour wrote it.
+        let (f32, _) = blobs();
+        let b = blob::decode(&f32).unwrap();
+        let v1 = blob::BlobV1 {
+            magic: b.magic,
+            version: 1,
+            architecture: b.architecture.clone(),
+            preprocess: b.preprocess,
+            tensors: b.tensors.clone(),
+        };
+        let crc = crc::Crc::<u32>::new(&crc::CRC_32_ISO_HDLC);
+        let v1 = postcard::to_stdvec_crc32(&v1, crc.digest()).unwrap();
+        assert_eq!(blob::decode(&v1).unwrap().version, 1);
+        assert_eq!(upgrade(&v1).unwrap(), f32);
+    }
+
+    #[test]
     fn transposing_twice_gives_the_matrix_back() {
         let m: Vec<u8> = (0..12).collect();
         let t = transposed(&m, 3, 4);
