@@ -120,7 +120,7 @@ mod tests {
     use crate::quantise::quantise;
     use crate::random::{random_blob, random_observation, tiny_compressor};
 
-    /// A version-3 int8 blob of the tiny compressor and its f32 original.
+    /// The tiny compressor's f32 blob and its version-3 int8 quantisation.
     fn blobs() -> (Vec<u8>, Vec<u8>) {
         let f32 = random_blob(tiny_compressor(), 4).unwrap();
         let calib: Vec<f32> = (0..8).flat_map(|i| random_observation(64, i)).collect();

@@ -22,8 +22,8 @@
 //!   by two output channels ([`dot_pair`]).
 //! - dense: weights `[out, in]` are a convolution's rows at one position:
 //!   the input is expanded once and each three rows dotted with it
-//!   ([`dot_three`], each input load shared by the three; [`dot_pair`] for
-//!   the last two).
+//!   ([`dot_three`], each input load shared by the three; [`dot_pair`] or
+//!   [`dot`] for the last two rows or the last one).
 
 use core::arch::asm;
 
@@ -230,7 +230,8 @@ const THREE_ROWS_UNROLL: usize = 4;
 /// three rows. Four groups per pass of the loop, in registers: 66
 /// instructions per 48 multiply-accumulates (1.375 per MAC, where
 /// [`dot_pair`]'s two rows take 1.5); the last `groups mod 4` groups after
-/// the loop. Returns `None` if `w` is shorter than `3 * stride`.
+/// the loop. Returns `None` if `w` is shorter than `3 * stride` (or that
+/// overflows).
 #[inline(never)]
 pub(super) fn dot_three(w: &[u8], stride: usize, xq: &[u32]) -> Option<(i32, i32, i32)> {
     let two = stride.checked_mul(2)?;

@@ -193,7 +193,9 @@ pub(super) fn conv2d_dsp(
     };
     let (mut plane_buf, mut table_buf) =
         (StackBuf::<i16, PLANE>::new(), StackBuf::<u32, TABLE>::new());
+    // (A patch longer than the table gathers: no plane to zero for it.)
     let plane = plane_len(s)
+        .filter(|_| k4 <= TABLE)
         .and_then(|n| plane_buf.zeroed(n))
         .unwrap_or(&mut []);
     let table = table_buf.zeroed(k4).unwrap_or(&mut []);

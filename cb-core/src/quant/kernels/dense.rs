@@ -429,14 +429,18 @@ mod tests {
     #[test]
     fn matches_the_reference_across_block_boundaries() {
         // Fewer than, exactly, and more than one block of 16 outputs; inputs
-        // of whole words and not, at most 16 (AVX2's short rows) and more;
-        // odd and even output counts (the DSP path's pairs).
+        // of whole words and not, at most 16 (AVX2's short rows) and more,
+        // with 0-3 groups of four past the DSP path's four-group passes
+        // (27: 6 groups, 47: 11); output counts of every remainder mod 3
+        // (the DSP path's triples, then a pair or a single row).
         for (inputs, outputs) in [
             (1, 1),
             (7, 5),
             (16, 3),
             (20, 16),
+            (27, 4),
             (33, 17),
+            (47, 8),
             (64, 40),
             (100, 33),
             (128, 64),
