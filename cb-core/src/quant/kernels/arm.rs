@@ -104,6 +104,15 @@ pub(super) fn pair(a: i32, b: i32) -> u32 {
     (a as u32 & 0xffff) | ((b as u32) << 16)
 }
 
+/// `acc` plus one group of four taps: the weight bytes `w` against the
+/// group's two expanded input words `x` ([`expand`]'s lane order), two
+/// `SXTB16`s and two `SMLAD`s: the loops' tails and [`dot`].
+#[inline(always)]
+fn dot_group(w: &[u8; 4], x: &[u32; 2], acc: i32) -> i32 {
+    let u = word(w);
+    smlad(sxtb16_ror8(u), x[1], smlad(sxtb16(u), x[0], acc))
+}
+
 /// The first `4 * out.len() / 2` bytes of `x` minus the zero point `zp`
 /// (an int8, so every difference is in -255..=255) as int16 pairs in
 /// SXTB16's lane order: `out[2j] = [x[4j], x[4j+2]] - zp`, `out[2j+1] =
@@ -184,11 +193,8 @@ pub(super) fn dot_pair(w0: &[u8], w1: &[u8], xq: &[u32]) -> (i32, i32) {
         && let (Some(u), Some(v), Some(x)) =
             (w0.get(groups - 1), w1.get(groups - 1), x.get(groups - 1))
     {
-        let (u, v) = (word(u), word(v));
-        a0 = smlad(sxtb16(u), x[0], a0);
-        a0 = smlad(sxtb16_ror8(u), x[1], a0);
-        a1 = smlad(sxtb16(v), x[0], a1);
-        a1 = smlad(sxtb16_ror8(v), x[1], a1);
+        a0 = dot_group(u, x, a0);
+        a1 = dot_group(v, x, a1);
     }
     (a0, a1)
 }
@@ -285,10 +291,9 @@ pub(super) fn dot_three(w: &[u8], stride: usize, xq: &[u32]) -> Option<(i32, i32
         else {
             break;
         };
-        let (u0, u1, u2) = (word(u0), word(u1), word(u2));
-        a0 = smlad(sxtb16_ror8(u0), x[1], smlad(sxtb16(u0), x[0], a0));
-        a1 = smlad(sxtb16_ror8(u1), x[1], smlad(sxtb16(u1), x[0], a1));
-        a2 = smlad(sxtb16_ror8(u2), x[1], smlad(sxtb16(u2), x[0], a2));
+        a0 = dot_group(u0, x, a0);
+        a1 = dot_group(u1, x, a1);
+        a2 = dot_group(u2, x, a2);
     }
     Some((a0, a1, a2))
 }
@@ -522,9 +527,7 @@ pub(super) fn widen(src: &[i8], zp: i32, dst: &mut [i16]) {
 pub(super) fn dot(w: &[u8], xq: &[u32]) -> i32 {
     let mut a = 0i32;
     for (u, x) in w.as_chunks::<4>().0.iter().zip(xq.as_chunks::<2>().0) {
-        let u = word(u);
-        a = smlad(sxtb16(u), x[0], a);
-        a = smlad(sxtb16_ror8(u), x[1], a);
+        a = dot_group(u, x, a);
     }
     a
 }
