@@ -22,7 +22,8 @@ runtime, `benches/tract`, built on first use), checked and timed the same
 way, in the same run.
 
 It prints a table (time per pass, GMAC/s, the fraction of one core's AVX-512
-f32 peak: 2 FMA ports x 16 lanes = 32 MACs per cycle at --ghz) and writes
+f32 peak: 2 FMA ports x 16 lanes = 32 MACs per cycle with AVX-512, 2 x 8 =
+16 with AVX2 only, at --ghz) and writes
 the JSON result atomically.
 """
 
@@ -50,6 +51,18 @@ try:
     import onnxruntime as ort
 except ImportError as e:
     fail(f"{e.name} is missing: pip install onnxruntime onnx numpy")
+
+
+def peak_macs_per_cycle():
+    """One core's f32 multiply-accumulates per cycle: 2 FMA ports x 16 lanes
+    if /proc/cpuinfo lists avx512f, otherwise 2 x 8 (AVX2)."""
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("flags"):
+                return 32 if "avx512f" in line.split() else 16
+    except OSError:
+        pass
+    return 16
 
 
 def cpu_ghz():
@@ -190,6 +203,7 @@ def main():
     ap.add_argument("--ghz", type=float, default=cpu_ghz(), help="core clock for the peak fraction (default: /proc/cpuinfo)")
     ap.add_argument("--tract", action="store_true", help="also time tract (builds benches/tract)")
     a = ap.parse_args()
+    PEAK = peak_macs_per_cycle()
     if a.repeats < 1 or a.passes < 1:
         fail("--repeats and --passes must be at least 1")
     with tempfile.TemporaryDirectory() as tmp:
@@ -250,17 +264,17 @@ def main():
     result = {
         "onnxruntime": ort.__version__, "numpy": np.__version__, "threads": 1,
         "repeats": a.repeats, "passes": a.passes, "ghz": a.ghz,
-        "peak_macs_per_cycle": 32, "models": rows,
+        "peak_macs_per_cycle": PEAK, "models": rows,
     }
     print(f"ONNX Runtime {ort.__version__}, one thread; best of {a.repeats} x {a.passes} passes; "
-          f"peak = 32 MACs/cycle at {a.ghz} GHz")
+          f"peak = {PEAK} MACs/cycle at {a.ghz} GHz")
     print("| model | MACs | runtime | us per pass | GMAC/s | of peak | vs ONNX Runtime |")
     print("| --- | ---: | --- | ---: | ---: | ---: | ---: |")
     for r in rows:
         base = r["seconds_per_pass"]["onnxruntime"]
         for who, s in r["seconds_per_pass"].items():
             g = r["macs"] / s / 1e9
-            peak = f"{g / (32 * a.ghz):.0%}" if a.ghz else "-"
+            peak = f"{g / (PEAK * a.ghz):.0%}" if a.ghz else "-"
             print(f"| {r['model']} | {r['macs']:,} | {who} | {s * 1e6:.1f} | {g:.1f} | {peak} | {s / base:.2f}x |")
     out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)

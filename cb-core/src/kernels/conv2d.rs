@@ -152,14 +152,15 @@ pub fn forward(
 /// pixel under kernel tap `(ky, kx)` of channel `ic` for output position
 /// `q * NR + j` (zero for padding and for lanes past the last position).
 ///
-/// On 32-bit ARM the patches go through a table of tap offsets
-/// ([`pack_inside`]), which needs every receptive field inside the input: a
-/// padded layer whose zero-padded input fits [`PADDED`] floats is packed
+/// On 32-bit ARM the patches go through a table of tap offsets, and on
+/// x86-64 above the portable level through 4 x 4 register transposes
+/// ([`pack_inside`]); both need every receptive field inside the input, so
+/// a padded layer whose zero-padded input fits [`PADDED`] floats is packed
 /// from a zero-padded copy of its input ([`pack_padded`], written once per
-/// call). Other layers and targets go through [`pack_general`]. All put
-/// the same values in the same places.
+/// call). Other layers, levels and targets go through [`pack_general`].
+/// All put the same values in the same places.
 fn pack_patches(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
-    if cfg!(target_arch = "arm") {
+    if cfg!(target_arch = "arm") || transposes() {
         if shape.padding == [0, 0] {
             return pack_inside(shape, input, packed);
         }
@@ -194,13 +195,48 @@ fn pack_padded(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> 
 /// [`pack_patches`] for a layer without padding: on 32-bit ARM through a
 /// table of the taps' offsets ([`taps::gather_lanes`](super::taps::gather_lanes))
 /// where the patch fits [`TABLE`] taps and the positions fill whole panels,
-/// otherwise [`pack_general`].
+/// on x86-64 above the portable level by register transposes, otherwise
+/// [`pack_general`].
 fn pack_inside(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) -> Result<()> {
     #[cfg(target_arch = "arm")]
     if pack_table(shape, input, packed)? {
         return Ok(());
     }
+    #[cfg(target_arch = "x86_64")]
+    if transposes() {
+        let (Some([_, ow]), Some(positions)) = (shape.out_hw(), shape.positions()) else {
+            return Err(Error::SizeOverflow);
+        };
+        let plane = shape
+            .in_h
+            .checked_mul(shape.in_w)
+            .ok_or(Error::SizeOverflow)?;
+        let done = {
+            super::im2col_x86::pack(
+                input,
+                shape.in_c,
+                plane,
+                shape.in_w,
+                shape.kernel,
+                shape.stride,
+                ow,
+                positions,
+                packed,
+            )
+        };
+        if done {
+            return Ok(());
+        }
+    }
     pack_general(shape, input, packed)
+}
+
+/// Whether patches are packed by register transposes
+/// ([`super::im2col_x86::pack`]): on x86-64 at
+/// [`crate::simd::Level::Avx2Fma`] and above (the portable level keeps
+/// plain loops).
+fn transposes() -> bool {
+    cfg!(target_arch = "x86_64") && crate::simd::avx2(crate::simd::active())
 }
 
 /// Taps of [`pack_table`]'s offset table (1,152 bytes of stack).
@@ -529,6 +565,79 @@ mod tests {
         }
         assert!(fitted > 50, "only {fitted} cases took the padded copy");
         assert!(tabled > 20, "only {tabled} cases fit the tap table");
+    }
+
+    /// The register-transpose packing of x86-64 writes the general
+    /// packing's bits on every layer without padding it takes, and takes
+    /// every such layer (kernel widths 1-9 cover a partial last group of
+    /// four taps; positions not a multiple of 16 leave dead lanes).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_transposed_packing_packs_what_the_general_path_packs() {
+        extern crate std;
+        use std::vec;
+        let mut seed = 11u32;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 17;
+            seed ^= seed << 5;
+            seed
+        };
+        let mut taken = 0;
+        for case in 0..300 {
+            let shape = Conv2dShape {
+                in_c: 1 + (next() % 6) as usize,
+                in_h: 1 + (next() % 30) as usize,
+                in_w: 1 + (next() % 30) as usize,
+                out_c: 1,
+                kernel: [1 + (next() % 5) as usize, 1 + (next() % 9) as usize],
+                stride: [1 + (next() % 4) as usize, 1 + (next() % 4) as usize],
+                padding: [0, 0],
+            };
+            let (Some([_, ow]), Some(n), Some(kk)) =
+                (shape.out_hw(), shape.positions(), shape.patch_len())
+            else {
+                continue;
+            };
+            let x: vec::Vec<f32> = (0..shape.in_c * shape.in_h * shape.in_w)
+                .map(|_| next() as f32 / 7.0 - 3e8)
+                .collect();
+            let panels = n.div_ceil(NR) * kk;
+            let mut want = vec![[f32::NAN; NR]; panels];
+            let mut got = vec![[f32::NAN; NR]; panels];
+            pack_general(&shape, &x, &mut want).unwrap();
+            let plane = shape.in_h * shape.in_w;
+            let took = super::super::im2col_x86::pack(
+                &x,
+                shape.in_c,
+                plane,
+                shape.in_w,
+                shape.kernel,
+                shape.stride,
+                ow,
+                n,
+                &mut got,
+            );
+            assert!(took, "case {case}: {shape:?} not taken");
+            let bits = |p: &[[f32; NR]]| -> vec::Vec<u32> {
+                p.iter().flatten().map(|v| v.to_bits()).collect()
+            };
+            assert_eq!(bits(&got), bits(&want), "case {case}: {shape:?}");
+            // One value short of the input is refused, not read past.
+            assert!(!super::super::im2col_x86::pack(
+                &x[..x.len() - 1],
+                shape.in_c,
+                plane,
+                shape.in_w,
+                shape.kernel,
+                shape.stride,
+                ow,
+                n,
+                &mut got,
+            ));
+            taken += 1;
+        }
+        assert!(taken > 100, "only {taken} layers had an output");
     }
 
     #[test]

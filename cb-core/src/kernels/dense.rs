@@ -78,9 +78,16 @@ pub fn forward_batch_at(
         return Ok(());
     }
     let rows = weight.words().chunks_exact(n_out);
-    let chunk = if n == 1 { n_in.max(1) } else { BATCH_ROWS };
-    for (c, b) in bias.words().chunks(BLOCK).enumerate() {
-        let c0 = c * BLOCK;
+    let width = block_width(level);
+    // Rows per pass over the samples: the same bytes of weights (16 KiB)
+    // at either block width.
+    let chunk = if n == 1 {
+        n_in.max(1)
+    } else {
+        BATCH_ROWS * BLOCK / width
+    };
+    for (c, b) in bias.words().chunks(width).enumerate() {
+        let c0 = c * width;
         for dst in out.chunks_exact_mut(n_out) {
             let dst = dst.get_mut(c0..c0 + b.len()).ok_or(LENGTHS)?;
             for (o, b) in dst.iter_mut().zip(b) {
@@ -94,7 +101,23 @@ pub fn forward_batch_at(
                 let x = x.get(r0..r1).ok_or(LENGTHS)?;
                 let part = rows.clone().skip(r0);
                 let dst = dst.get_mut(c0..c0 + b.len()).ok_or(LENGTHS)?;
-                if let Ok(full) = <&mut [f32; BLOCK]>::try_from(&mut *dst) {
+                #[cfg(target_arch = "x86_64")]
+                if dst.len() == WIDE && crate::simd::avx2(level) {
+                    // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
+                    unsafe { super::x86::dense_block::<{ WIDE / 8 }>(x, part, c0, dst) };
+                    continue;
+                }
+                if width != BLOCK {
+                    // A last block narrower than `WIDE`: `BLOCK`s of it.
+                    for (s, sub) in dst.chunks_mut(BLOCK).enumerate() {
+                        let (c0, part) = (c0 + s * BLOCK, part.clone());
+                        if let Ok(full) = <&mut [f32; BLOCK]>::try_from(&mut *sub) {
+                            block(level, x, part, c0, full);
+                        } else {
+                            partial(x, part, c0, sub);
+                        }
+                    }
+                } else if let Ok(full) = <&mut [f32; BLOCK]>::try_from(&mut *dst) {
                     block(level, x, part, c0, full);
                 } else {
                     partial(x, part, c0, dst);
@@ -119,7 +142,7 @@ fn block<'w>(
     #[cfg(target_arch = "x86_64")]
     if crate::simd::avx2(level) {
         // SAFETY: `avx2` holds only where the CPU has AVX2 and FMA.
-        *acc = unsafe { super::x86::dense_block32(x, rows, c0, acc) };
+        unsafe { super::x86::dense_block::<{ BLOCK / 8 }>(x, rows, c0, acc) };
         return;
     }
     #[cfg(target_arch = "aarch64")]
@@ -165,6 +188,22 @@ fn partial<'w>(x: &[f32], rows: impl Iterator<Item = &'w [[u8; 4]]>, c0: usize, 
 /// policy network: 8 per block 4.39 instructions per MAC, 4 4.73, 16 4.69,
 /// 32 5.08). Each output sums in the same order either way.
 pub const BLOCK: usize = if cfg!(target_arch = "arm") { 8 } else { 32 };
+
+/// Outputs per block at [`Level::Avx2Fma`] and above: 64 (eight of the
+/// sixteen AVX2 registers), so that a 64-output layer such as the mu and
+/// sigma heads streams each weight row once, in one contiguous 256-byte
+/// read, instead of two 128-byte halves in two passes over the whole
+/// matrix. A narrower last block falls back to [`BLOCK`]s.
+const WIDE: usize = 64;
+
+/// Outputs per block at `level`.
+fn block_width(level: Level) -> usize {
+    if cfg!(target_arch = "x86_64") && crate::simd::avx2(level) {
+        WIDE
+    } else {
+        BLOCK
+    }
+}
 
 #[cfg(test)]
 mod tests {

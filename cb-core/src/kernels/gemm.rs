@@ -77,6 +77,17 @@ pub fn gemm_bias_at(
         }
         return Ok(());
     }
+    // At AVX2, a last panel with at most 8 live lanes is left out of the
+    // 16-lane tiles and run afterwards by the narrower tail tile.
+    let live = n % NR;
+    let tail_lanes = match live {
+        1..=4 => 4,
+        5..=8 => 8,
+        _ => 0,
+    };
+    let split = cfg!(target_arch = "x86_64") && avx2 && tail_lanes != 0;
+    let whole = if split { n / NR } else { n.div_ceil(NR) };
+    let (packed, tail_panel) = packed.split_at_checked(whole * k).ok_or(GEMM_ROWS)?;
     let rows = a.words().chunks_exact(k);
     let mut r = 0;
     let mut out_rows = out.chunks_exact_mut(n);
@@ -123,6 +134,40 @@ pub fn gemm_bias_at(
             r += 1;
         }
     }
+    #[cfg(target_arch = "x86_64")]
+    if split {
+        use super::x86::{TAIL_ROWS, tail};
+        let panel = tail_panel.get(..k).ok_or(GEMM_ROWS)?;
+        let c0 = whole * NR;
+        let mut rows = a.words().chunks_exact(k).zip(bias.iter());
+        let mut out_rows = out.chunks_exact_mut(n);
+        loop {
+            let mut block: [(&[[u8; 4]], f32); TAIL_ROWS] = [(&[], 0.0); TAIL_ROWS];
+            let mut outs: [&mut [f32]; TAIL_ROWS] = Default::default();
+            let mut got = 0;
+            for (slot, o) in block.iter_mut().zip(outs.iter_mut()) {
+                let (Some(row), Some(dst)) = (rows.next(), out_rows.next()) else {
+                    break;
+                };
+                (*slot, *o) = (row, dst);
+                got += 1;
+            }
+            if got == 0 {
+                break;
+            }
+            let (block, outs) = (&block[..got], &mut outs[..got]);
+            // SAFETY: `split` holds only where the CPU has AVX2 and FMA.
+            unsafe {
+                if tail_lanes == 4 {
+                    tail::<4>(block, panel, c0, live, outs);
+                } else {
+                    tail::<8>(block, panel, c0, live, outs);
+                }
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (split, tail_panel, tail_lanes);
     Ok(())
 }
 
@@ -249,6 +294,50 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The narrow tile of a partly filled last panel gives the bits of
+    /// the 16-lane tiles: the same product with the columns padded to a
+    /// whole panel (which takes no tail tile) must agree bit for bit on the
+    /// real columns, for every count of live lanes and of rows.
+    #[test]
+    fn the_tail_tile_gives_the_bits_of_the_whole_panel_tiles() {
+        extern crate std;
+        use std::vec;
+        let mut checked = 0;
+        for m in [1usize, 3, 4, 7, 8, 9, 13, 16, 17] {
+            for n in [1usize, 2, 3, 4, 5, 7, 8, 9, 16, 17, 20, 24, 31, 33, 49, 81] {
+                let k = 1 + (m * 7 + n * 3) % 37;
+                let a: vec::Vec<u8> = (0..m * k)
+                    .flat_map(|i| ((i as f32 * 0.37).sin() * 3.0).to_le_bytes())
+                    .collect();
+                let bias: vec::Vec<u8> = (0..m)
+                    .flat_map(|i| (i as f32 * 0.25 - 1.0).to_le_bytes())
+                    .collect();
+                let padded = n.div_ceil(NR) * NR;
+                let b: vec::Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
+                let mut packed = vec![[0.0f32; NR]; n.div_ceil(NR) * k];
+                pack(&b, k, n, &mut packed);
+                for level in crate::simd::supported() {
+                    let mut got = vec![0.0f32; m * n];
+                    let mut want = vec![0.0f32; m * padded];
+                    let (a, bias) = (F32Le::new(&a), F32Le::new(&bias));
+                    gemm_bias_at(level, a, bias, m, k, &packed, n, &mut got).unwrap();
+                    gemm_bias_at(level, a, bias, m, k, &packed, padded, &mut want).unwrap();
+                    for r in 0..m {
+                        for c in 0..n {
+                            assert_eq!(
+                                got[r * n + c].to_bits(),
+                                want[r * padded + c].to_bits(),
+                                "{level:?} m {m} n {n} k {k} [{r}][{c}]"
+                            );
+                        }
+                    }
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked >= 9 * 16);
     }
 
     #[test]

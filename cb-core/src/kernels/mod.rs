@@ -15,6 +15,8 @@ pub mod activation;
 pub mod conv2d;
 pub mod dense;
 pub mod gemm;
+#[cfg(target_arch = "x86_64")]
+mod im2col_x86;
 #[cfg(target_arch = "aarch64")]
 mod neon;
 mod panel;

@@ -8,7 +8,9 @@
 //! fixed-size arrays.
 
 use core::arch::x86_64::{
-    __m256, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_setzero_ps, _mm256_storeu_ps,
+    __m128, __m256, _MM_HINT_T0, _mm_fmadd_ps, _mm_loadu_ps, _mm_prefetch, _mm_set1_ps,
+    _mm_storeu_ps, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_setzero_ps,
+    _mm256_storeu_ps,
 };
 
 use super::panel::{MR, NR};
@@ -72,6 +74,80 @@ pub(super) unsafe fn tile4(
     }
 }
 
+/// Rows of `A` in one [`tail`] tile.
+pub(super) const TAIL_ROWS: usize = 8;
+
+/// The last, partly filled panel against up to [`TAIL_ROWS`] rows of `A`,
+/// on its first `W` lanes only (`W` = 4 or 8, the narrowest that holds
+/// `live` lanes): eight accumulators of `W` lanes, enough multiply-adds in
+/// flight to hide their latency, where the 16-lane tile would spend two
+/// registers per row on a panel whose last lanes are padding (the Atari
+/// model's second and third layers have 81 and 49 positions, one lane past
+/// a whole panel). Each lane sums the same products in the same order, with
+/// the same fused multiply-adds, as [`tile4`]: the same bits.
+///
+/// `a` holds 1 to [`TAIL_ROWS`] rows; `out[r][c0..c0 + live]` receives row
+/// `r`'s outputs.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn tail<const W: usize>(
+    a: &[(&[[u8; 4]], f32)],
+    panel: &[[f32; NR]],
+    c0: usize,
+    live: usize,
+    out: &mut [&mut [f32]],
+) {
+    let Some(&first) = a.first() else { return };
+    let k = panel.len();
+    if a.iter().any(|(row, _)| row.len() < k) {
+        return;
+    }
+    // Rows past the last real one repeat it; their sums are dropped. Each
+    // is cut to the panel's length, so the loops below index within it.
+    let rows: [(&[[u8; 4]], f32); TAIL_ROWS] = core::array::from_fn(|r| {
+        let (row, b) = a.get(r).copied().unwrap_or(first);
+        (row.get(..k).unwrap_or(&[]), b)
+    });
+    let mut sums = [[0.0f32; 8]; TAIL_ROWS];
+    if W == 8 {
+        let mut acc = rows.map(|(_, b)| _mm256_set1_ps(b));
+        for (i, bv) in panel.iter().enumerate() {
+            let v = load(bv, 0);
+            for (acc_r, (row, _)) in acc.iter_mut().zip(&rows) {
+                let wv = _mm256_set1_ps(f32::from_le_bytes(row[i]));
+                *acc_r = _mm256_fmadd_ps(wv, v, *acc_r);
+            }
+        }
+        for (s, v) in sums.iter_mut().zip(acc) {
+            // SAFETY: `s` holds exactly 8 floats.
+            unsafe { _mm256_storeu_ps(s.as_mut_ptr(), v) };
+        }
+    } else {
+        let mut acc: [__m128; TAIL_ROWS] = rows.map(|(_, b)| _mm_set1_ps(b));
+        for (i, bv) in panel.iter().enumerate() {
+            // SAFETY: `bv` holds 16 floats; the load reads the first 4.
+            let v = unsafe { _mm_loadu_ps(bv.as_ptr()) };
+            for (acc_r, (row, _)) in acc.iter_mut().zip(&rows) {
+                let wv = _mm_set1_ps(f32::from_le_bytes(row[i]));
+                *acc_r = _mm_fmadd_ps(wv, v, *acc_r);
+            }
+        }
+        for (s, v) in sums.iter_mut().zip(acc) {
+            // SAFETY: `s` holds 8 floats; the store writes the first 4.
+            unsafe { _mm_storeu_ps(s.as_mut_ptr(), v) };
+        }
+    }
+    for (dst, s) in out.iter_mut().zip(&sums).take(a.len()) {
+        if let Some(d) = dst.get_mut(c0..) {
+            for (o, v) in d.iter_mut().zip(s).take(live.min(W)) {
+                *o = *v;
+            }
+        }
+    }
+}
+
 /// One row of `A` against every panel: [`super::gemm`]'s `tile1`.
 ///
 /// # Safety
@@ -108,21 +184,31 @@ fn load_words(w: &[[u8; 4]; 8]) -> __m256 {
     unsafe { _mm256_loadu_ps(v.as_ptr()) }
 }
 
-/// One block of 32 outputs of a dense layer: `acc[j] = init[j] + sum_i
-/// x[i] * row_i[c0 + j]` over the rows whose input is non-zero, as
-/// [`super::dense`]'s portable loop.
+/// Rows ahead of the current one whose weights [`dense_block`] asks the
+/// cache for.
+const PREFETCH: usize = 8;
+
+/// One block of `8 * V` outputs of a dense layer (`V` registers of
+/// accumulators): `acc[j] += sum_i x[i] * row_i[c0 + j]` over the rows whose
+/// input is non-zero, as [`super::dense`]'s portable loop. `acc` must hold
+/// `8 * V` values (other lengths are left as they are). `V = 8` reads each
+/// 64-output row of the heads in one pass, where two passes of 32 stream
+/// every row twice.
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
 #[target_feature(enable = "avx2,fma")]
-pub(super) unsafe fn dense_block32<'w>(
+pub(super) unsafe fn dense_block<'w, const V: usize>(
     x: &[f32],
     rows: impl Iterator<Item = &'w [[u8; 4]]>,
     c0: usize,
-    init: &[f32; 32],
-) -> [f32; 32] {
-    let mut acc = [_mm256_setzero_ps(); 4];
-    for (a, b) in acc.iter_mut().zip(init.as_chunks::<8>().0) {
+    acc: &mut [f32],
+) {
+    if acc.len() != 8 * V {
+        return;
+    }
+    let mut regs = [_mm256_setzero_ps(); V];
+    for (a, b) in regs.iter_mut().zip(acc.as_chunks::<8>().0) {
         // SAFETY: `b` holds exactly 8 floats.
         *a = unsafe { _mm256_loadu_ps(b.as_ptr()) };
     }
@@ -130,18 +216,25 @@ pub(super) unsafe fn dense_block32<'w>(
         if xi == 0.0 {
             continue;
         }
-        let Some(ws) = row.get(c0..c0 + 32) else {
+        let Some(ws) = row.get(c0..c0 + 8 * V) else {
             continue;
         };
+        // The same block of the row `PREFETCH` rows ahead (rows are
+        // consecutive, `row.len()` apart): the heads' weights do not fit
+        // the L2 cache, and the hardware prefetcher alone left the loop
+        // waiting on them. A prefetch is a hint: an address past the
+        // weights is not read and cannot fault.
+        let ahead = ws.as_ptr().wrapping_add(PREFETCH * row.len());
+        for line in (0..8 * V).step_by(16) {
+            _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(line).cast());
+        }
         let xv = _mm256_set1_ps(xi);
-        for (a, w) in acc.iter_mut().zip(ws.as_chunks::<8>().0) {
+        for (a, w) in regs.iter_mut().zip(ws.as_chunks::<8>().0) {
             *a = _mm256_fmadd_ps(xv, load_words(w), *a);
         }
     }
-    let mut out = [0.0f32; 32];
-    for (dst, a) in out.chunks_exact_mut(8).zip(acc) {
+    for (dst, a) in acc.as_chunks_mut::<8>().0.iter_mut().zip(regs) {
         // SAFETY: `dst` holds exactly 8 floats.
         unsafe { _mm256_storeu_ps(dst.as_mut_ptr(), a) };
     }
-    out
 }
