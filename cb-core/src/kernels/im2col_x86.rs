@@ -137,7 +137,7 @@ pub(super) fn pack(
                         let v: [__m128; L] =
                             core::array::from_fn(|l| load4(input, b[l] + row_off + kx0));
                         let mut t = transpose(v);
-                        if g + 1 == groups && live % L != 0 {
+                        if g + 1 == groups && !live.is_multiple_of(L) {
                             // SAFETY: SSE is part of every x86-64 CPU.
                             t = t.map(|x| unsafe { _mm_and_ps(x, keep) });
                         }
