@@ -136,11 +136,30 @@ pub fn gemm_bias_at(
     }
     #[cfg(target_arch = "x86_64")]
     if split {
-        use super::x86::{TAIL_ROWS, tail};
+        use super::x86::{ROW_GROUPS, TAIL_ROWS, tail, tail_by_rows};
         let panel = tail_panel.get(..k).ok_or(GEMM_ROWS)?;
         let c0 = whole * NR;
         let mut rows = a.words().chunks_exact(k).zip(bias.iter());
         let mut out_rows = out.chunks_exact_mut(n);
+        // One or two live lanes: eight rows to a register, for every whole
+        // group of eight rows; the rows left over go to `tail`.
+        if live <= 2 {
+            let mut left = m - m % 8;
+            while left > 0 {
+                let take = left.min(8 * ROW_GROUPS);
+                let mut block: [(&[[u8; 4]], f32); 8 * ROW_GROUPS] = [(&[], 0.0); 8 * ROW_GROUPS];
+                let mut outs: [&mut [f32]; 8 * ROW_GROUPS] = core::array::from_fn(|_| &mut [][..]);
+                for (slot, o) in block.iter_mut().zip(outs.iter_mut()).take(take) {
+                    let (Some(row), Some(dst)) = (rows.next(), out_rows.next()) else {
+                        return Err(GEMM_ROWS);
+                    };
+                    (*slot, *o) = (row, dst);
+                }
+                // SAFETY: `split` holds only where the CPU has AVX2 and FMA.
+                unsafe { tail_by_rows(&block[..take], panel, c0, live, &mut outs[..take]) };
+                left -= take;
+            }
+        }
         loop {
             let mut block: [(&[[u8; 4]], f32); TAIL_ROWS] = [(&[], 0.0); TAIL_ROWS];
             let mut outs: [&mut [f32]; TAIL_ROWS] = Default::default();

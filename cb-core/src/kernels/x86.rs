@@ -148,6 +148,126 @@ pub(super) unsafe fn tail<const W: usize>(
     }
 }
 
+/// Columns `0..8` of eight rows: `out[c][r] = rows[r][c]`.
+#[inline(always)]
+fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
+    use core::arch::x86_64::{
+        _mm256_permute2f128_ps, _mm256_shuffle_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
+    };
+    // SAFETY: register operations only; the caller runs with AVX.
+    unsafe {
+        let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+        let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+        let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+        let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+        let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+        let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+        let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+        let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+        let u0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+        let u1 = _mm256_shuffle_ps::<0xEE>(t0, t2);
+        let u2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+        let u3 = _mm256_shuffle_ps::<0xEE>(t1, t3);
+        let u4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+        let u5 = _mm256_shuffle_ps::<0xEE>(t4, t6);
+        let u6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+        let u7 = _mm256_shuffle_ps::<0xEE>(t5, t7);
+        [
+            _mm256_permute2f128_ps::<0x20>(u0, u4),
+            _mm256_permute2f128_ps::<0x20>(u1, u5),
+            _mm256_permute2f128_ps::<0x20>(u2, u6),
+            _mm256_permute2f128_ps::<0x20>(u3, u7),
+            _mm256_permute2f128_ps::<0x31>(u0, u4),
+            _mm256_permute2f128_ps::<0x31>(u1, u5),
+            _mm256_permute2f128_ps::<0x31>(u2, u6),
+            _mm256_permute2f128_ps::<0x31>(u3, u7),
+        ]
+    }
+}
+
+/// Groups of eight rows in one [`tail_by_rows`] call.
+pub(super) const ROW_GROUPS: usize = 8;
+
+/// The last panel's first `live` lanes against `8 g` rows of `A` (`g` up to
+/// [`ROW_GROUPS`]), eight rows to a register: for a panel with one or two
+/// live lanes, where [`tail`] would still spend four lanes of every
+/// multiply-add on padding. Blocks of eight weights of eight rows are
+/// transposed in registers into eight columns, each multiplied by one
+/// broadcast panel value; every output still sums its products in order
+/// of `k` with one fused multiply-add each, as [`tile4`] does: the same
+/// bits.
+///
+/// `a` holds a multiple of eight rows, at most `8 * ROW_GROUPS` (other
+/// calls write nothing); `out[r][c0..c0 + live]` receives row `r`'s
+/// outputs.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn tail_by_rows(
+    a: &[(&[[u8; 4]], f32)],
+    panel: &[[f32; NR]],
+    c0: usize,
+    live: usize,
+    out: &mut [&mut [f32]],
+) {
+    let k = panel.len();
+    let groups = a.len() / 8;
+    if !a.len().is_multiple_of(8)
+        || groups > ROW_GROUPS
+        || out.len() < a.len()
+        || a.iter().any(|(row, _)| row.len() < k)
+    {
+        return;
+    }
+    for j in 0..live.min(NR) {
+        let mut acc = [_mm256_setzero_ps(); ROW_GROUPS];
+        for (acc_g, rows) in acc.iter_mut().zip(a.chunks_exact(8)) {
+            let b: [f32; 8] = core::array::from_fn(|r| rows[r].1);
+            // SAFETY: `b` holds exactly 8 floats.
+            *acc_g = unsafe { _mm256_loadu_ps(b.as_ptr()) };
+        }
+        let mut i = 0;
+        while i + 8 <= k {
+            for (acc_g, rows) in acc.iter_mut().zip(a.chunks_exact(8)) {
+                let w: [__m256; 8] = core::array::from_fn(|r| {
+                    rows[r]
+                        .0
+                        .get(i..)
+                        .and_then(|s| s.first_chunk::<8>())
+                        .map_or(_mm256_setzero_ps(), load_words)
+                });
+                for (c, col) in transpose8(w).into_iter().enumerate() {
+                    let p = panel.get(i + c).map_or(0.0, |v| v[j]);
+                    *acc_g = _mm256_fmadd_ps(col, _mm256_set1_ps(p), *acc_g);
+                }
+            }
+            i += 8;
+        }
+        for (ii, bv) in panel.iter().enumerate().skip(i) {
+            let p = _mm256_set1_ps(bv[j]);
+            for (acc_g, rows) in acc.iter_mut().zip(a.chunks_exact(8)) {
+                let w: [f32; 8] = core::array::from_fn(|r| {
+                    rows[r].0.get(ii).map_or(0.0, |w| f32::from_le_bytes(*w))
+                });
+                // SAFETY: `w` holds exactly 8 floats.
+                let wv = unsafe { _mm256_loadu_ps(w.as_ptr()) };
+                *acc_g = _mm256_fmadd_ps(wv, p, *acc_g);
+            }
+        }
+        for (dsts, acc_g) in out.chunks_mut(8).zip(acc).take(groups) {
+            let mut v = [0.0f32; 8];
+            // SAFETY: `v` holds exactly 8 floats.
+            unsafe { _mm256_storeu_ps(v.as_mut_ptr(), acc_g) };
+            for (dst, x) in dsts.iter_mut().zip(v) {
+                if let Some(o) = dst.get_mut(c0 + j) {
+                    *o = x;
+                }
+            }
+        }
+    }
+}
+
 /// One row of `A` against every panel: [`super::gemm`]'s `tile1`.
 ///
 /// # Safety
