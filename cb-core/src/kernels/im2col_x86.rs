@@ -112,6 +112,9 @@ pub(super) fn pack(
                 (p / out_w) * sh * width + (p % out_w) * sw
             })
         });
+        // The furthest base of each group, for one bounds check per load
+        // of four lanes.
+        let reach: [usize; NR / L] = quads.map(|b| b.into_iter().max().unwrap_or(0));
         let groups = live.div_ceil(L);
         // The lanes of the last live group to keep (all bits) or zero.
         let keep = {
@@ -133,9 +136,16 @@ pub(super) fn pack(
                 };
                 let row_off = c * plane + ky * width;
                 for (kx0, dst) in (0..kw).step_by(L).zip(taps.chunks_mut(L)) {
-                    for (g, b) in quads.iter().enumerate().take(groups) {
-                        let v: [__m128; L] =
-                            core::array::from_fn(|l| load4(input, b[l] + row_off + kx0));
+                    let ptr = input.as_ptr();
+                    for (g, (b, far)) in quads.iter().zip(reach).enumerate().take(groups) {
+                        let at = row_off + kx0;
+                        let v: [__m128; L] = if far + at + L <= input.len() {
+                            // SAFETY: every lane reads `b[l] + at .. b[l] +
+                            // at + 4`, below `far + at + 4 <= input.len()`.
+                            core::array::from_fn(|l| unsafe { _mm_loadu_ps(ptr.add(b[l] + at)) })
+                        } else {
+                            core::array::from_fn(|l| load4(input, b[l] + at))
+                        };
                         let mut t = transpose(v);
                         if g + 1 == groups && !live.is_multiple_of(L) {
                             // SAFETY: SSE is part of every x86-64 CPU.
