@@ -227,22 +227,25 @@ pub(super) unsafe fn tail_by_rows(
             // SAFETY: `b` holds exactly 8 floats.
             *acc_g = unsafe { _mm256_loadu_ps(b.as_ptr()) };
         }
-        let mut i = 0;
-        while i + 8 <= k {
-            for (acc_g, rows) in acc.iter_mut().zip(a.chunks_exact(8)) {
+        // Eight weights of every row at a time, as blocks the rows share.
+        let (blocks, _) = panel.as_chunks::<8>();
+        let i = blocks.len() * 8;
+        let cut: [[&[[[u8; 4]; 8]]; 8]; ROW_GROUPS] = core::array::from_fn(|g| {
+            core::array::from_fn(|r| {
+                a.get(g * 8 + r)
+                    .map_or(&[][..], |(row, _)| row.as_chunks::<8>().0)
+            })
+        });
+        for (kb, pb) in blocks.iter().enumerate() {
+            let ps: [__m256; 8] = core::array::from_fn(|c| _mm256_set1_ps(pb[c][j]));
+            for (acc_g, rows) in acc.iter_mut().zip(&cut).take(groups) {
                 let w: [__m256; 8] = core::array::from_fn(|r| {
-                    rows[r]
-                        .0
-                        .get(i..)
-                        .and_then(|s| s.first_chunk::<8>())
-                        .map_or(_mm256_setzero_ps(), load_words)
+                    rows[r].get(kb).map_or(_mm256_setzero_ps(), load_words)
                 });
-                for (c, col) in transpose8(w).into_iter().enumerate() {
-                    let p = panel.get(i + c).map_or(0.0, |v| v[j]);
-                    *acc_g = _mm256_fmadd_ps(col, _mm256_set1_ps(p), *acc_g);
+                for (col, p) in transpose8(w).into_iter().zip(ps) {
+                    *acc_g = _mm256_fmadd_ps(col, p, *acc_g);
                 }
             }
-            i += 8;
         }
         for (ii, bv) in panel.iter().enumerate().skip(i) {
             let p = _mm256_set1_ps(bv[j]);
