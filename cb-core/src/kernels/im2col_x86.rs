@@ -128,6 +128,7 @@ pub(super) fn pack(
             // SAFETY: `bits` holds exactly 4 words; the load is unaligned.
             unsafe { _mm_loadu_ps(bits.as_ptr().cast()) }
         };
+        let far_all = reach.into_iter().max().unwrap_or(0);
         let mut rows = panel.chunks_exact_mut(kw);
         for c in 0..in_c {
             for ky in 0..kh {
@@ -135,8 +136,32 @@ pub(super) fn pack(
                     return false;
                 };
                 let row_off = c * plane + ky * width;
+                let ptr = input.as_ptr();
+                // A whole panel whose loads all lie inside the input: the
+                // sixteen lanes' four-value loads, four transposes and the
+                // stores, with no per-group tests.
+                if live == NR && far_all + row_off + kw.next_multiple_of(L) <= input.len() {
+                    for (kx0, dst) in (0..kw).step_by(L).zip(taps.chunks_mut(L)) {
+                        let at = row_off + kx0;
+                        // SAFETY: lane `j` reads `quads[g][l] + at .. + 4`,
+                        // below `far_all + row_off + kw` rounded up to four,
+                        // at most `input.len()` (checked above).
+                        let t: [[__m128; L]; NR / L] = quads.map(|b| {
+                            transpose(b.map(|x| unsafe { _mm_loadu_ps(ptr.add(x + at)) }))
+                        });
+                        for (i, row) in dst.iter_mut().enumerate() {
+                            for (g, tg) in t.iter().enumerate() {
+                                if let Some(&v) = tg.get(i) {
+                                    // SAFETY: `g < 4`: lanes `4 g .. 4 g + 4`
+                                    // of the row's 16.
+                                    unsafe { _mm_storeu_ps(row.as_mut_ptr().add(g * L), v) };
+                                }
+                            }
+                        }
+                    }
+                    continue;
+                }
                 for (kx0, dst) in (0..kw).step_by(L).zip(taps.chunks_mut(L)) {
-                    let ptr = input.as_ptr();
                     for (g, (b, far)) in quads.iter().zip(reach).enumerate().take(groups) {
                         let at = row_off + kx0;
                         let v: [__m128; L] = if far + at + L <= input.len() {
