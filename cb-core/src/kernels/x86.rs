@@ -308,9 +308,8 @@ fn load_words(w: &[[u8; 4]; 8]) -> __m256 {
 }
 
 /// Rows ahead of the current one whose weights [`dense_block`] asks the
-/// cache for: 32 (8 KiB of a 64-output layer) ran the Atari pass faster
-/// than 8 in two alternating rounds (202 against 214 us, one job sharing
-/// the machine), and 8 faster than none.
+/// cache for: 32, 8 KiB of a 64-output layer (a shorter distance left the
+/// heads waiting on their weights; `docs/results/cb-core-forward.md`).
 const PREFETCH: usize = 32;
 
 /// One block of `8 * V` outputs of a dense layer (`V` registers of
