@@ -103,13 +103,22 @@ pub(crate) fn fill_padded<T, U>(
     mut row: impl FnMut(&[T], &mut [U]),
 ) -> Result<()> {
     let [ph, pw] = shape.padding;
-    let wp = shape.in_w + 2 * pw;
-    let area = (shape.in_h + 2 * ph) * wp;
+    let grow = |len: usize, p: usize| p.checked_mul(2).and_then(|p2| len.checked_add(p2));
+    let (Some(hp), Some(wp)) = (grow(shape.in_h, ph), grow(shape.in_w, pw)) else {
+        return Err(Error::SizeOverflow);
+    };
+    let area = hp.checked_mul(wp).ok_or(Error::SizeOverflow)?;
     const SHORT: Error = Error::KernelLength {
         what: "conv2d padded input",
     };
-    let plane_in = shape.in_h * shape.in_w;
-    if area == 0 || plane_in == 0 || input.len() < shape.in_c * plane_in {
+    let plane_in = shape
+        .in_h
+        .checked_mul(shape.in_w)
+        .ok_or(Error::SizeOverflow)?;
+    let input_len = plane_in
+        .checked_mul(shape.in_c)
+        .ok_or(Error::SizeOverflow)?;
+    if area == 0 || plane_in == 0 || input.len() < input_len {
         return Err(SHORT);
     }
     for (dst, src) in plane
@@ -506,7 +515,7 @@ mod tests {
     }
 
     /// Packing from the zero-padded copy (and, on 32-bit ARM, through the
-    /// tap table) puts the same bits in the same panels as the general
+    /// tap table; on x86-64 at AVX2, by register transposes) puts the same bits in the same panels as the general
     /// packing, on padded layers that fit the buffer and (through the
     /// general path) on ones that do not.
     #[test]

@@ -7,8 +7,9 @@ use crate::simd::Level;
 /// `out[j] = bias[j] + sum_i x[i] * weight[i][j]`, `weight` row-major
 /// `[x.len(), out.len()]`.
 ///
-/// Outputs are computed in blocks of [`BLOCK`] held in registers while every
-/// input row streams past; zero inputs (frequent after ReLU) are skipped.
+/// Outputs are computed in blocks of [`BLOCK`] (64 at AVX2) held in
+/// registers while every input row streams past; zero inputs (frequent
+/// after ReLU) are skipped.
 pub fn forward(x: &[f32], weight: F32Le<'_>, bias: F32Le<'_>, out: &mut [f32]) -> Result<()> {
     forward_at(crate::simd::active(), x, weight, bias, out)
 }
@@ -32,7 +33,8 @@ pub const BATCH_ROWS: usize = 128;
 
 /// [`forward`] for `n` samples at once: `xs` is `n` inputs of `xs.len() /
 /// n` values each, `out` `n` rows of `out.len() / n` outputs. Each block of
-/// weights ([`BLOCK`] outputs by [`BATCH_ROWS`] inputs) is read from memory
+/// weights ([`BLOCK`] outputs by [`BATCH_ROWS`] inputs, or 64 by 64 at
+/// AVX2: the same 16 KiB) is read from memory
 /// once for all the samples instead of once per sample, and every output
 /// sums the same products in the same order as [`forward`] on its sample, so
 /// the results are the same bits.
@@ -251,7 +253,8 @@ mod tests {
 
     #[test]
     fn a_batch_is_each_sample_alone_bit_for_bit_at_every_level() {
-        // 300 inputs: two full row chunks and a partial one; 70 outputs: two
+        // 300 inputs: two full row chunks and a partial one (four and a
+        // partial one of 64 rows at AVX2); 70 outputs: two
         // whole blocks and a partial one (BLOCK 32; 8 on ARM).
         extern crate std;
         use std::vec::Vec;
@@ -288,6 +291,55 @@ mod tests {
                 what: "dense weight or bias"
             })
         );
+    }
+
+    /// The 64-output blocks of the AVX2 level give each output the bits of
+    /// the 32-output blocks (the same products in the same order): a layer
+    /// of 64 or 128 outputs against the same layer cut into 32-output
+    /// layers, at every level.
+    #[test]
+    fn wide_blocks_give_the_bits_of_narrow_ones() {
+        extern crate std;
+        use std::vec::Vec;
+        let n_in = 300;
+        let x: Vec<f32> = (0..n_in)
+            .map(|i| {
+                if i % 9 == 0 {
+                    0.0
+                } else {
+                    (i as f32 * 0.41).sin()
+                }
+            })
+            .collect();
+        for n_out in [64usize, 96, 128] {
+            let w: Vec<f32> = (0..n_in * n_out)
+                .map(|i| (i as f32 * 0.017).cos())
+                .collect();
+            let b: Vec<f32> = (0..n_out).map(|i| i as f32 * 0.05 - 1.0).collect();
+            let bytes = |v: &[f32]| -> Vec<u8> { v.iter().flat_map(|x| x.to_le_bytes()).collect() };
+            for level in crate::simd::supported() {
+                let mut whole = std::vec![0.0f32; n_out];
+                forward_at(
+                    level,
+                    &x,
+                    F32Le::new(&bytes(&w)),
+                    F32Le::new(&bytes(&b)),
+                    &mut whole,
+                )
+                .unwrap();
+                for c0 in (0..n_out).step_by(32) {
+                    let part: Vec<f32> = (0..n_in)
+                        .flat_map(|i| w[i * n_out + c0..i * n_out + c0 + 32].iter().copied())
+                        .collect();
+                    let mut got = [0.0f32; 32];
+                    let (pw, pb) = (bytes(&part), bytes(&b[c0..c0 + 32]));
+                    forward_at(level, &x, F32Le::new(&pw), F32Le::new(&pb), &mut got).unwrap();
+                    for (j, (a, g)) in whole[c0..c0 + 32].iter().zip(&got).enumerate() {
+                        assert_eq!(a.to_bits(), g.to_bits(), "{level:?} {n_out} [{}]", c0 + j);
+                    }
+                }
+            }
+        }
     }
 
     fn le(v: &[f32]) -> [u8; 24] {

@@ -4,7 +4,10 @@
 //! `q * NR .. q * NR + NR` as `k` consecutive `[f32; NR]` rows, zero past the
 //! last column. Four output rows share each panel row while it sits in registers
 //! (a 4 x NR register tile), which is what makes the product fast; the
-//! accumulators are fixed-size arrays the compiler vectorises.
+//! accumulators are fixed-size arrays the compiler vectorises. At AVX2, a
+//! last panel with at most 8 live columns goes to a narrower tail tile
+//! instead (`x86::tail`, or `x86::tail_by_rows` for one or two columns),
+//! with the same bits.
 
 use crate::blob::F32Le;
 use crate::error::{Error, Result};
@@ -324,8 +327,12 @@ mod tests {
         extern crate std;
         use std::vec;
         let mut checked = 0;
-        for m in [1usize, 3, 4, 7, 8, 9, 13, 16, 17] {
-            for n in [1usize, 2, 3, 4, 5, 7, 8, 9, 16, 17, 20, 24, 31, 33, 49, 81] {
+        // m past 64 takes several `tail_by_rows` blocks; n = 18 and 34
+        // leave two live lanes past whole panels.
+        for m in [1usize, 3, 4, 7, 8, 9, 13, 16, 17, 72, 129] {
+            for n in [
+                1usize, 2, 3, 4, 5, 7, 8, 9, 16, 17, 18, 20, 24, 31, 33, 34, 49, 81,
+            ] {
                 let k = 1 + (m * 7 + n * 3) % 37;
                 let a: vec::Vec<u8> = (0..m * k)
                     .flat_map(|i| ((i as f32 * 0.37).sin() * 3.0).to_le_bytes())
@@ -356,7 +363,7 @@ mod tests {
                 }
             }
         }
-        assert!(checked >= 9 * 16);
+        assert!(checked >= 11 * 18);
     }
 
     #[test]

@@ -62,7 +62,8 @@ fn transpose(r: [__m128; L]) -> [__m128; L] {
 ///
 /// `plane` and `width` are the input's `in_h * in_w` and `in_w`. Returns
 /// `false`, writing nothing, if a receptive field would leave `input`
-/// (checked once, for the layer), or `packed` is shorter than the panels.
+/// (checked once, for the layer), a size is zero or overflows, or `packed`
+/// is shorter than the panels.
 #[allow(clippy::too_many_arguments)]
 pub(super) fn pack(
     input: &[f32],

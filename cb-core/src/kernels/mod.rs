@@ -1,7 +1,9 @@
 //! The compute kernels, one per file, as plain functions over slices (the
 //! TensorFlow Lite Micro "reference kernel" shape); the GEMM tiles and the
 //! dense layer also have AVX2 + FMA versions (`x86.rs`) that
-//! [`crate::simd`] picks at run time, and NEON ones on aarch64 (`neon.rs`). Each takes borrowed weights
+//! [`crate::simd`] picks at run time, with the convolution's patches packed
+//! by SSE register transposes at that level (`im2col_x86.rs`), and NEON
+//! ones on aarch64 (`neon.rs`). Each takes borrowed weights
 //! ([`crate::blob::F32Le`]) and caller-owned buffers; none allocates.
 //!
 //! Shape checks happen once, at load time; the kernels still never index out of

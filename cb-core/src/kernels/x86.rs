@@ -1,11 +1,15 @@
 //! The AVX2 + FMA versions of the f32 hot loops ([`crate::simd`] picks
 //! them at run time). Each computes what its portable twin in
 //! [`super::gemm`] or [`super::dense`] computes, in the same order, with one
-//! rounding per multiply-add; the tests run both on the same inputs.
+//! rounding per multiply-add; the tests run both on the same inputs. The
+//! tail tiles of a partly filled last panel ([`tail`], [`tail_by_rows`])
+//! have no portable twin: they give the bits of [`tile4`] on the same
+//! panel, which their test checks.
 //!
 //! Every function here is `unsafe` only because it must not be called on a
-//! CPU without AVX2 and FMA; the loads and stores read and write whole
-//! fixed-size arrays.
+//! CPU without AVX2 and FMA; every load and store reads or writes inside a
+//! slice or fixed-size array whose length it has checked (the prefetch
+//! address may lie past the weights: a prefetch reads nothing).
 
 use core::arch::x86_64::{
     __m128, __m256, _MM_HINT_T0, _mm_fmadd_ps, _mm_loadu_ps, _mm_prefetch, _mm_set1_ps,
@@ -149,13 +153,13 @@ pub(super) unsafe fn tail<const W: usize>(
 }
 
 /// Columns `0..8` of eight rows: `out[c][r] = rows[r][c]`.
-#[inline(always)]
+#[inline]
+#[target_feature(enable = "avx2,fma")]
 fn transpose8(r: [__m256; 8]) -> [__m256; 8] {
     use core::arch::x86_64::{
         _mm256_permute2f128_ps, _mm256_shuffle_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
     };
-    // SAFETY: register operations only; the caller runs with AVX.
-    unsafe {
+    {
         let t0 = _mm256_unpacklo_ps(r[0], r[1]);
         let t1 = _mm256_unpackhi_ps(r[0], r[1]);
         let t2 = _mm256_unpacklo_ps(r[2], r[3]);
@@ -240,7 +244,9 @@ pub(super) unsafe fn tail_by_rows(
             let ps: [__m256; 8] = core::array::from_fn(|c| _mm256_set1_ps(pb[c][j]));
             for (acc_g, rows) in acc.iter_mut().zip(&cut).take(groups) {
                 let w: [__m256; 8] = core::array::from_fn(|r| {
-                    rows[r].get(kb).map_or(_mm256_setzero_ps(), load_words)
+                    rows[r]
+                        .get(kb)
+                        .map_or(_mm256_setzero_ps(), |w| load_words(w))
                 });
                 for (col, p) in transpose8(w).into_iter().zip(ps) {
                     *acc_g = _mm256_fmadd_ps(col, p, *acc_g);
@@ -297,7 +303,8 @@ pub(super) unsafe fn tile1(
 }
 
 /// Eight weights of a row as a register.
-#[inline(always)]
+#[inline]
+#[target_feature(enable = "avx2,fma")]
 fn load_words(w: &[[u8; 4]; 8]) -> __m256 {
     let mut v = [0.0f32; 8];
     for (x, b) in v.iter_mut().zip(w) {
@@ -348,7 +355,7 @@ pub(super) unsafe fn dense_block<'w, const V: usize>(
         // the L2 cache, and the hardware prefetcher alone left the loop
         // waiting on them. A prefetch is a hint: an address past the
         // weights is not read and cannot fault.
-        let ahead = ws.as_ptr().wrapping_add(PREFETCH * row.len());
+        let ahead = ws.as_ptr().wrapping_add(PREFETCH.wrapping_mul(row.len()));
         for line in (0..8 * V).step_by(16) {
             _mm_prefetch::<_MM_HINT_T0>(ahead.wrapping_add(line).cast());
         }
