@@ -53,27 +53,30 @@ except ImportError as e:
     fail(f"{e.name} is missing: pip install onnxruntime onnx numpy")
 
 
+def cpuinfo(field):
+    """The value of the first `field` line of /proc/cpuinfo (None if unreadable)."""
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith(field):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
 def peak_macs_per_cycle():
     """One core's f32 multiply-accumulates per cycle: 2 FMA ports x 16 lanes
     if /proc/cpuinfo lists avx512f, otherwise 2 x 8 (AVX2)."""
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("flags"):
-                return 32 if "avx512f" in line.split() else 16
-    except OSError:
-        pass
-    return 16
+    return 32 if "avx512f" in (cpuinfo("flags") or "").split() else 16
 
 
 def cpu_ghz():
     """The first 'cpu MHz' of /proc/cpuinfo, in GHz (None if unreadable)."""
+    mhz = cpuinfo("cpu MHz")
     try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("cpu MHz"):
-                return float(line.split(":")[1]) / 1000.0
-    except OSError:
-        pass
-    return None
+        return float(mhz) / 1000.0 if mhz else None
+    except ValueError:
+        return None
 
 
 def build_graph(m, weights):

@@ -397,6 +397,7 @@ fn pack_general(shape: &Conv2dShape, input: &[f32], packed: &mut [[f32; NR]]) ->
 
 #[cfg(test)]
 mod tests {
+    extern crate std;
     use super::*;
 
     fn le<const N: usize>(v: &[f32]) -> [u8; N] {
@@ -514,21 +515,30 @@ mod tests {
         assert_eq!(shape.out_hw(), None);
     }
 
-    /// Packing from the zero-padded copy (and, on 32-bit ARM, through the
-    /// tap table; on x86-64 at AVX2, by register transposes) puts the same bits in the same panels as the general
-    /// packing, on padded layers that fit the buffer and (through the
-    /// general path) on ones that do not.
-    #[test]
-    fn the_padded_copy_packs_what_the_general_path_packs() {
-        extern crate std;
-        use std::vec;
-        let mut seed = 7u32;
-        let mut next = || {
+    /// A seeded xorshift32 stream, for the random layers of the packing tests.
+    fn xorshift(mut seed: u32) -> impl FnMut() -> u32 {
+        move || {
             seed ^= seed << 13;
             seed ^= seed >> 17;
             seed ^= seed << 5;
             seed
-        };
+        }
+    }
+
+    /// The bits of packed panels, for exact comparisons.
+    fn bits(p: &[[f32; NR]]) -> std::vec::Vec<u32> {
+        p.iter().flatten().map(|v| v.to_bits()).collect()
+    }
+
+    /// Packing from the zero-padded copy (and, on 32-bit ARM, through the
+    /// tap table; on x86-64 at AVX2, by register transposes) puts the same
+    /// bits in the same panels as the general packing, on padded layers
+    /// that fit the buffer and (through the general path) on ones that do
+    /// not.
+    #[test]
+    fn the_padded_copy_packs_what_the_general_path_packs() {
+        use std::vec;
+        let mut next = xorshift(7);
         let (mut fitted, mut tabled) = (0, 0);
         for case in 0..300 {
             let k = 1 + (next() % 5) as usize;
@@ -558,9 +568,6 @@ mod tests {
             let mut got = vec![[f32::NAN; NR]; panels];
             pack_general(&shape, &x, &mut want).unwrap();
             pack_patches(&shape, &x, &mut got).unwrap();
-            let bits = |p: &[[f32; NR]]| -> std::vec::Vec<u32> {
-                p.iter().flatten().map(|v| v.to_bits()).collect()
-            };
             assert_eq!(bits(&got), bits(&want), "case {case}: {shape:?}");
             // The padded copy on every target, where it takes the layer.
             let mut got = vec![[f32::NAN; NR]; panels];
@@ -583,15 +590,8 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_transposed_packing_packs_what_the_general_path_packs() {
-        extern crate std;
         use std::vec;
-        let mut seed = 11u32;
-        let mut next = || {
-            seed ^= seed << 13;
-            seed ^= seed >> 17;
-            seed ^= seed << 5;
-            seed
-        };
+        let mut next = xorshift(11);
         let mut taken = 0;
         for case in 0..300 {
             let shape = Conv2dShape {
@@ -628,9 +628,6 @@ mod tests {
                 &mut got,
             );
             assert!(took, "case {case}: {shape:?} not taken");
-            let bits = |p: &[[f32; NR]]| -> vec::Vec<u32> {
-                p.iter().flatten().map(|v| v.to_bits()).collect()
-            };
             assert_eq!(bits(&got), bits(&want), "case {case}: {shape:?}");
             // One value short of the input is refused, not read past.
             assert!(!super::super::im2col_x86::pack(

@@ -120,6 +120,9 @@ pub fn forward_batch_at(
                         }
                     }
                 } else if let Ok(full) = <&mut [f32; BLOCK]>::try_from(&mut *dst) {
+                    // The loop above with its one chunk, written out: through
+                    // the loop the Cortex-M4's f32 pass took 1% more
+                    // instructions.
                     block(level, x, part, c0, full);
                 } else {
                     partial(x, part, c0, dst);
